@@ -1,0 +1,1 @@
+"""Aerodynamic data base: table files -> validated arrays -> report processing -> interpolants."""

@@ -1,0 +1,115 @@
+"""Smooth CasADi B-spline interpolants of the data base, with defined out-of-range behaviour.
+
+Inside the tested ranges each table is an interpolating tensor-product B-spline (degree 3 on
+axes with at least 4 breakpoints, degree 2 on 3-breakpoint axes; never degree 1, whose exact
+Hessian crashed CasADi 3.8.2). The spline coefficients are solved here, axis by axis (the
+collocation system is a Kronecker product), and passed to ``casadi.bspline``; this is exact
+and takes milliseconds where ``casadi.interpolant``'s own solve took minutes in 5-D.
+
+Out of range. CasADi's B-spline returns 0 outside its knots; that never reaches the model:
+
+1. *Padding* (the documented extrapolation). The state axes (alpha, beta, omega_star) are
+   extended by a few nodes beyond the data, e.g. alpha to [-90, 180] deg. A padded value at a
+   distance d beyond the edge is ``f_edge + s_edge * L * tanh(d / L)``: it leaves the edge with
+   the data's one-sided slope ``s_edge`` and levels off smoothly within a saturation distance L
+   (alpha 20 deg, beta 15 deg, omega_star 0.4). The spline runs through data and pads alike,
+   so it continues the data smoothly (C2) and stays bounded.
+2. *Holding* beyond the padded domain: inputs are clamped to it (``fmin``/``fmax``), so the
+   coefficients are constant there. Only physically absurd states get there (|beta| > 90 deg).
+Control axes are not padded: the aircraft's control limits must lie inside the table's
+control breakpoints (checked when the aero model is built), so controls never leave them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.interpolate import make_interp_spline
+
+from ..units import DEG
+
+#: axis -> (pad offsets beyond each edge, saturation distance L), SI units
+PADDING = {
+    "alpha": ((15 * DEG, 40 * DEG, 90 * DEG), 20 * DEG),
+    "beta": ((10 * DEG, 30 * DEG, 80 * DEG), 15 * DEG),
+    "omega_star": ((0.2, 0.6, 1.4), 0.4),
+}
+
+
+def pad_axis(breakpoints, values, axis, offsets, length):
+    """Extend ``values`` along ``axis`` beyond both edges by the saturating linear rule."""
+    bp = np.asarray(breakpoints, float)
+    v = np.moveaxis(np.asarray(values, float), axis, 0)
+    lo_slope = (v[1] - v[0]) / (bp[1] - bp[0])
+    hi_slope = (v[-1] - v[-2]) / (bp[-1] - bp[-2])
+    off = np.asarray(offsets, float)
+    sat = length * np.tanh(off / length)
+    lo = [v[0] - lo_slope * s for s in sat[::-1]]
+    hi = [v[-1] + hi_slope * s for s in sat]
+    new_bp = np.concatenate([bp[0] - off[::-1], bp, bp[-1] + off])
+    new_v = np.concatenate([np.stack(lo), v, np.stack(hi)])
+    return new_bp, np.moveaxis(new_v, 0, axis)
+
+
+def spline_coefficients(breakpoints, values, degrees):
+    """Knot vectors and coefficients of the interpolating tensor B-spline (values (..., m))."""
+    coeffs, knots = np.asarray(values, float), []
+    for ax, (bp, k) in enumerate(zip(breakpoints, degrees)):
+        s = make_interp_spline(bp, coeffs, k=k, axis=ax)
+        knots.append(np.asarray(s.t))
+        coeffs = np.moveaxis(np.asarray(s.c), 0, ax)
+    return knots, coeffs
+
+
+@dataclass(frozen=True)
+class TableInterpolant:
+    """One table (several outputs on one grid) as a smooth CasADi function of its axes.
+
+    ``axes`` names each input (``de``, ``dr``, ``da``, ``beta``, ``alpha``, ``omega_star``);
+    ``breakpoints`` are the data's; ``domain`` is the (padded) region outside which inputs are
+    held; ``function`` maps the stacked inputs (clamped) to the outputs.
+    """
+
+    name: str
+    axes: tuple
+    outputs: tuple
+    breakpoints: tuple
+    domain: tuple
+    degrees: tuple
+    function: ca.Function
+
+    def __call__(self, *inputs):
+        """Evaluate on CasADi MX (or numbers); returns an (n_outputs x 1) expression."""
+        x = ca.vertcat(*inputs)
+        lo = ca.DM([d[0] for d in self.domain])
+        hi = ca.DM([d[1] for d in self.domain])
+        return self.function(ca.fmin(ca.fmax(x, lo), hi))
+
+    def numeric(self, *inputs):
+        """Evaluate on numbers; returns a numpy array of the outputs."""
+        return np.asarray(self(*[float(v) for v in inputs]), float).ravel()
+
+
+def build_interpolant(name, axes, breakpoints, values, outputs, pad=True):
+    """Build a :class:`TableInterpolant` from a grid of values of shape (*sizes, n_outputs)."""
+    bps, vals = [np.asarray(b, float) for b in breakpoints], np.asarray(values, float)
+    data_bps = tuple(bps)
+    if pad:
+        for ax, a in enumerate(axes):
+            if a in PADDING:
+                offsets, length = PADDING[a]
+                bps[ax], vals = pad_axis(bps[ax], vals, ax, offsets, length)
+    degrees = tuple(3 if len(b) >= 4 else 2 for b in bps)
+    if any(len(b) < 3 for b in bps):
+        raise ValueError(f"table '{name}': every axis needs at least 3 breakpoints for a smooth "
+                         f"(degree >= 2) spline; sizes {[len(b) for b in bps]}")
+    knots, coeffs = spline_coefficients(bps, vals, degrees)
+    m = vals.shape[-1]
+    x = ca.MX.sym("x", len(axes))
+    flat = np.moveaxis(coeffs, -1, 0).ravel(order="F")
+    y = ca.bspline(x, ca.DM(flat), [list(k) for k in knots], list(degrees), m, {})
+    fun = ca.Function(name, [x], [y], ["x"], ["c"])
+    domain = tuple((float(b[0]), float(b[-1])) for b in bps)
+    return TableInterpolant(name, tuple(axes), tuple(outputs), data_bps, domain, degrees, fun)

@@ -1,0 +1,206 @@
+"""Aircraft definitions: geometry, mass properties, control limits, thrust, and the aero data base.
+
+An aircraft is a folder ``tables/<name>/`` with ``aircraft.toml`` (degrees and other edge units
+carry their unit in the key) and a processed data base folder. ``load_aircraft`` validates the
+file and returns a frozen :class:`Aircraft`; CasADi interpolants are built on first use and
+cached on that instance (never at import time, never shared between instances).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from .errors import AircraftError, ControlLimitError
+from .units import DEG
+
+#: where the shipped aircraft live (the repository's tables/ folder)
+TABLES_DIR = Path(__file__).resolve().parent.parent / "tables"
+CONTROLS = ("de", "dr", "da")
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Reference geometry: wing area S (m^2), span b (m), mean aerodynamic chord cbar (m)."""
+
+    S_m2: float
+    b_m: float
+    cbar_m: float
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Mass (kg) and inertia about the c.g. in body axes (kg m^2); Ixz as in I = [[Ixx,0,-Ixz],...]."""
+
+    mass_kg: float
+    Ixx: float
+    Iyy: float
+    Izz: float
+    Ixz: float = 0.0
+    xcg_cbar: float = float("nan")
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Inertia tensor, kg m^2 (Ixz enters with the usual minus sign)."""
+        return np.array([[self.Ixx, 0.0, -self.Ixz], [0.0, self.Iyy, 0.0], [-self.Ixz, 0.0, self.Izz]])
+
+
+@dataclass(frozen=True)
+class ControlLimits:
+    """Deflection limits (rad) and rate limits (rad/s) per control, keys 'de', 'dr', 'da'."""
+
+    limits: dict
+    rate_limits: dict
+
+    def check(self, name, value, where=""):
+        """Raise :class:`ControlLimitError` if ``value`` (rad) is outside the limits of ``name``."""
+        lo, hi = self.limits[name]
+        if not (lo - 1e-9 <= value <= hi + 1e-9):
+            raise ControlLimitError(
+                f"{where}{name} = {value / DEG:.3g} deg is outside its limits "
+                f"[{lo / DEG:.3g}, {hi / DEG:.3g}] deg; choose a deflection inside them")
+
+
+@dataclass(frozen=True)
+class Thrust:
+    """Thrust along the body x-axis through the c.g., a control input in newtons in [0, max_N]."""
+
+    max_N: float
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Structural and speed limits: load factor (g) and never-exceed true airspeed (m/s)."""
+
+    n_max: float
+    n_min: float
+    Vne_mps: float
+
+
+@dataclass(frozen=True)
+class Aircraft:
+    """An aircraft: everything the model needs, immutable. Build models from it, never mutate it."""
+
+    name: str
+    folder: Path
+    title: str
+    synthetic: bool
+    provenance: str
+    geometry: Geometry
+    mass: MassProperties
+    controls: ControlLimits
+    thrust: Thrust
+    envelope: Envelope
+    database_dir: Path
+    damping: str = "diagonal"
+    extra: dict = field(default_factory=dict)
+
+    @cached_property
+    def database(self):
+        """The processed data base (validated arrays), read on first use."""
+        from .aerodata.database import load_database
+
+        return load_database(self.database_dir)
+
+    @cached_property
+    def aero(self):
+        """The aerodynamic model (CasADi interpolants), built on first use for this instance."""
+        from .aero import TableAero
+
+        return TableAero(self.database, full_damping=(self.damping == "full"))
+
+    @property
+    def label(self) -> str:
+        """Short provenance label for figures and results."""
+        return f"{self.title}" + (" (SYNTHETIC data, not the real aircraft's)" if self.synthetic else "")
+
+
+def _need(d, key, where):
+    if key not in d:
+        raise AircraftError(f"{where}: missing key '{key}'")
+    val = d[key]
+    if isinstance(val, bool) or not isinstance(val, (int, float)):
+        if not isinstance(val, (list, str)):
+            raise AircraftError(f"{where}: key '{key}' must be a number, got {val!r}")
+    return val
+
+
+def _positive(d, key, where):
+    val = float(_need(d, key, where))
+    if not val > 0:
+        raise AircraftError(f"{where}: '{key}' must be positive, got {val}")
+    return val
+
+
+def _check_keys(d, allowed, where):
+    unknown = sorted(set(d) - set(allowed))
+    if unknown:
+        raise AircraftError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+
+
+def resolve_folder(name_or_path) -> Path:
+    """A folder holding aircraft.toml: a path, or the name of a shipped aircraft."""
+    p = Path(name_or_path)
+    if (p / "aircraft.toml").exists():
+        return p
+    if p.name == "aircraft.toml" and p.exists():
+        return p.parent
+    cand = TABLES_DIR / str(name_or_path)
+    if (cand / "aircraft.toml").exists():
+        return cand
+    known = sorted(d.name for d in TABLES_DIR.iterdir() if (d / "aircraft.toml").exists()) \
+        if TABLES_DIR.is_dir() else []
+    raise AircraftError(f"unknown aircraft '{name_or_path}': no aircraft.toml there or in {TABLES_DIR}; "
+                        f"shipped aircraft: {known}; or pass the path of a folder with aircraft.toml")
+
+
+def load_aircraft(name_or_path) -> Aircraft:
+    """Load and validate ``aircraft.toml`` of a shipped aircraft (by name) or a folder (by path)."""
+    folder = resolve_folder(name_or_path)
+    where = str(folder / "aircraft.toml")
+    try:
+        cfg = tomllib.loads((folder / "aircraft.toml").read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise AircraftError(f"{where}: not valid TOML ({exc})") from None
+    sections = ("name", "title", "synthetic", "provenance", "geometry", "mass", "controls", "thrust",
+                "envelope", "aero")
+    _check_keys(cfg, sections, where)
+    for s in ("geometry", "mass", "controls", "thrust", "envelope", "aero"):
+        if not isinstance(cfg.get(s), dict):
+            raise AircraftError(f"{where}: missing section [{s}]")
+    g, m, c, t, e, a = (cfg[s] for s in ("geometry", "mass", "controls", "thrust", "envelope", "aero"))
+    _check_keys(g, ("S_m2", "b_m", "cbar_m"), where + " [geometry]")
+    geometry = Geometry(*(_positive(g, k, where + " [geometry]") for k in ("S_m2", "b_m", "cbar_m")))
+    _check_keys(m, ("mass_kg", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2", "Ixz_kgm2", "xcg_cbar"), where + " [mass]")
+    mass = MassProperties(*(_positive(m, k, where + " [mass]") for k in ("mass_kg", "Ixx_kgm2", "Iyy_kgm2",
+                                                                         "Izz_kgm2")),
+                          Ixz=float(m.get("Ixz_kgm2", 0.0)), xcg_cbar=float(m.get("xcg_cbar", float("nan"))))
+    ev = np.linalg.eigvalsh(mass.inertia)
+    if ev.min() <= 0 or 2 * ev.max() > ev.sum() + 1e-9:
+        raise AircraftError(f"{where} [mass]: inertia tensor is not physical (principal moments {ev}); "
+                            "each principal moment must be positive and at most the sum of the other two")
+    limits, rates = {}, {}
+    _check_keys(c, [f"{n}_deg" for n in CONTROLS] + [f"{n}_rate_dps" for n in CONTROLS], where + " [controls]")
+    for n in CONTROLS:
+        lim = _need(c, f"{n}_deg", where + " [controls]")
+        if not (isinstance(lim, list) and len(lim) == 2 and lim[0] < 0 < lim[1]):
+            raise AircraftError(f"{where} [controls]: '{n}_deg' must be [min, max] with min < 0 < max, got {lim!r}")
+        limits[n] = (lim[0] * DEG, lim[1] * DEG)
+        rates[n] = _positive(c, f"{n}_rate_dps", where + " [controls]") * DEG
+    _check_keys(t, ("max_N",), where + " [thrust]")
+    thrust = Thrust(float(_need(t, "max_N", where + " [thrust]")))
+    _check_keys(e, ("n_max", "n_min", "Vne_mps"), where + " [envelope]")
+    envelope = Envelope(_positive(e, "n_max", where), float(_need(e, "n_min", where)), _positive(e, "Vne_mps", where))
+    _check_keys(a, ("database", "damping"), where + " [aero]")
+    damping = a.get("damping", "diagonal")
+    if damping not in ("diagonal", "full"):
+        raise AircraftError(f"{where} [aero]: damping must be 'diagonal' or 'full', got {damping!r}")
+    return Aircraft(name=str(cfg.get("name", folder.name)), folder=folder, title=str(cfg.get("title", folder.name)),
+                    synthetic=bool(cfg.get("synthetic", False)), provenance=str(cfg.get("provenance", "")),
+                    geometry=geometry, mass=mass, controls=ControlLimits(limits, rates), thrust=thrust,
+                    envelope=envelope, database_dir=folder / str(_need(a, "database", where + " [aero]")),
+                    damping=damping)

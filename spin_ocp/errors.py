@@ -1,0 +1,38 @@
+"""Errors that name the problem and say what to try."""
+
+
+class SpinOcpError(Exception):
+    """Base class of every error spin_ocp raises on purpose."""
+
+
+class TableError(SpinOcpError):
+    """A table file is malformed: names the file, the table and the problem."""
+
+    def __init__(self, path, table, problem, hint=""):
+        self.path, self.table, self.problem = str(path), table, problem
+        msg = f"{path}: table '{table}': {problem}"
+        super().__init__(msg + (f" ({hint})" if hint else ""))
+
+
+class AircraftError(SpinOcpError):
+    """An aircraft definition (aircraft.toml or its folder) is missing or invalid."""
+
+
+class ProblemFileError(SpinOcpError):
+    """A problem file (TOML under problems/) is malformed."""
+
+
+class ControlLimitError(SpinOcpError):
+    """A control was asked for outside its limits."""
+
+
+class TrimError(SpinOcpError):
+    """A trim or equilibrium NLP did not converge; carries the closest point found."""
+
+    def __init__(self, message, closest=None):
+        super().__init__(message)
+        self.closest = closest
+
+
+class ConvergenceError(SpinOcpError):
+    """An iterative solve did not converge."""
