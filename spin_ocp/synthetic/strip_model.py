@@ -53,19 +53,21 @@ class StripParameters:
 
     Lengths in m, areas in m^2, angles in rad, slopes per rad, coefficients
     dimensionless. Positions are body axes relative to the c.g. (x fwd, y stbd, z down).
+    The defaults ARE the calibrated Wamira-like set; ``TUNED`` marks the values that were
+    tuned to the report's Table 1 spin and 90 kt glide (tables/wamira_like/MODEL.md).
     """
 
     # --- reference geometry -------------------------------------------------------
     S_m2: float = 20.0                 # wing reference area
     b_m: float = 11.0                  # wing span
     taper: float = 0.5                 # tip chord / root chord (trapezoid to the centreline)
-    cg_frac_cbar: float = 0.35         # c.g. aft of the MAC leading edge, fraction of the MAC
+    cg_frac_cbar: float = 0.32         # c.g. aft of the MAC leading edge, fraction of the MAC
     cbar_ref_m: float = 1.89           # reference chord for Cm and q_hat (geometric MAC 1.8855 m)
 
     # --- wing -------------------------------------------------------------------------
     n_wing_strips: int = 20            # strips per semispan
-    wing_z_m: float = 0.40             # wing root quarter-chord below the c.g. (low wing)
-    dihedral_rad: float = 9.5 * _DEG
+    wing_z_m: float = 0.40             # wing root quarter-chord below the c.g. (low wing) TUNED
+    dihedral_rad: float = 9.5 * _DEG   # TUNED (8 deg start): spin beta by roll
     incidence_rad: float = 5.0 * _DEG  # root incidence to the body x axis
     washout_rad: float = 2.0 * _DEG    # tip incidence lower by this (linear in span)
     aileron_eta_in: float = 0.50       # aileron inboard end, fraction of semispan
@@ -74,26 +76,26 @@ class StripParameters:
     aileron_kappa: float = 0.20        # separated-flow effectiveness
 
     # --- wing section curves --------------------------------------------------------
-    wing_lift_slope: float = 5.10      # attached normal-force slope (3-D corrected), 1/rad
-    wing_alpha_stall_rad: float = 17.0 * _DEG
+    wing_lift_slope: float = 5.17      # attached slope (3-D corrected), 1/rad; TUNED: glide alpha
+    wing_alpha_stall_rad: float = 17.0 * _DEG  # TUNED (16 deg start)
     wing_stall_width_rad: float = 2.0 * _DEG   # width of the attached->separated blend
     cn_sep_amp: float = 1.24           # separated normal force: A sin a (sin^2 a + eps^2)^-(p/2)
-    cn_sep_power: float = 0.885         # p: 0 = pure sine, 0.7 = flat "plateau"
+    cn_sep_power: float = 0.882        # p: 0 pure sine, ->1 flat plateau; TUNED: spin beta
     cn_sep_eps: float = 0.10           # rounding of the plateau curve near sin a = 0
-    suction_eff: float = 0.50          # attached leading-edge suction fraction (lumps induced drag)
+    suction_eff: float = 0.50          # attached LE suction fraction (lumps induced drag) TUNED
     cd0_section: float = 0.012         # section friction drag (chordwise)
-    ct_sep_amp: float = 0.355          # residual forward chordwise force in separated flow
+    ct_sep_amp: float = 0.357          # residual forward chord force, separated; TUNED: spin alpha
     ct_sep_alpha_rad: float = 49.0 * _DEG      # local angle where it collapses
     ct_sep_width_rad: float = 3.0 * _DEG       # width of the collapse
 
     # --- tailplane --------------------------------------------------------------------
     n_tail_strips: int = 6             # per semispan
-    tail_S_m2: float = 3.5
+    tail_S_m2: float = 3.27            # TUNED (4.0 start): spin Om* by pitch
     tail_span_m: float = 3.8
     tail_taper: float = 0.6
     tail_x_m: float = -5.3             # tail quarter-chord x (arm)
     tail_z_m: float = -0.15
-    tail_incidence_rad: float = 1.3 * _DEG
+    tail_incidence_rad: float = 0.3 * _DEG  # TUNED: glide elevator -2.6 deg
     tail_lift_slope: float = 3.6       # 1/rad, low aspect ratio
     tail_alpha_stall_rad: float = 18.0 * _DEG
     tail_eta: float = 0.90             # dynamic-pressure ratio at the tail
@@ -125,13 +127,13 @@ class StripParameters:
     fuse_max_width_m: float = 1.10
     fuse_max_height_m: float = 1.45
     fuse_cd_lateral: float = 0.60      # cross-flow drag, flow along y (sees the height)
-    fuse_cd_vertical: float = 0.80     # cross-flow drag, flow along z (sees the width)
+    fuse_cd_vertical: float = 0.80     # cross-flow drag, flow along z (sees the width) TUNED
     fuse_cd0: float = 0.022            # axial parasite drag of fuselage, canopy, gear, etc. (on S)
 
     # --- asymmetry (propeller / rigging), added as constants --------------------------
     asym_Cy: float = 0.0
-    asym_Cl: float = -0.0056
-    asym_Cn: float = -0.0019
+    asym_Cl: float = -0.0057           # TUNED: glide aileron -1.9 deg
+    asym_Cn: float = -0.0019           # TUNED: glide rudder +1.8 deg
 
     @property
     def root_chord_m(self) -> float:
