@@ -76,11 +76,13 @@ class TableAero:
         return ca.diag(d)
 
 
-def check_control_ranges(aero, limits):
-    """Raise ValueError if an aircraft control limit lies outside the table's control range."""
+def check_control_ranges(aero, limits, where="aircraft"):
+    """Raise AircraftError if an aircraft control limit lies outside the table's control range."""
+    from .errors import AircraftError
+
     for name, (lo, hi) in limits.items():
         tlo, thi = aero.control_ranges[name]
         if lo < tlo - 1e-9 or hi > thi + 1e-9:
-            raise ValueError(f"control limits of {name} [{np.degrees(lo):.3g}, {np.degrees(hi):.3g}] deg "
+            raise AircraftError(f"{where}: control limits of {name} [{np.degrees(lo):.3g}, {np.degrees(hi):.3g}] deg "
                              f"exceed the table range [{np.degrees(tlo):.3g}, {np.degrees(thi):.3g}] deg; "
                              "narrow the limits in aircraft.toml or extend the tables")

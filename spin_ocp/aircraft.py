@@ -109,9 +109,11 @@ class Aircraft:
     @cached_property
     def aero(self):
         """The aerodynamic model (CasADi interpolants), built on first use for this instance."""
-        from .aero import TableAero
+        from .aero import TableAero, check_control_ranges
 
-        return TableAero(self.database, full_damping=(self.damping == "full"))
+        aero = TableAero(self.database, full_damping=(self.damping == "full"))
+        check_control_ranges(aero, self.controls.limits, self.folder / "aircraft.toml")
+        return aero
 
     @property
     def label(self) -> str:

@@ -268,3 +268,17 @@ def test_glide_trim(params):
     # with the asymmetry removed the glide is symmetric
     gs = calibration.glide_trim(params.symmetric(), 90 * calibration.KT, 10000 * 0.3048)
     assert max(abs(gs["da_rad"]), abs(gs["dr_rad"]), abs(gs["beta_rad"])) < 1e-8
+
+
+def test_port_spin_mirrors_starboard_spin_when_symmetric(sym):
+    """With the asymmetry removed, full port rudder gives the mirror image of the starboard
+    spin: same alpha, V, theta; opposite beta, Omega, phi."""
+    alt = 10000 * 0.3048
+    stbd = calibration.spin_trim(sym, R(-25), R(-25), 0.0, alt)
+    port = calibration.spin_trim(sym, R(-25), R(25), 0.0, alt,
+                                 guess=stbd["x"] * np.array([1, 1, -1, -1, 1, -1]))
+    assert stbd["success"] and port["success"]
+    np.testing.assert_allclose(port["x"], stbd["x"] * np.array([1, 1, -1, -1, 1, -1]),
+                               rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(np.sort(port["eigenvalues"].real),
+                               np.sort(stbd["eigenvalues"].real), atol=1e-5)

@@ -41,7 +41,7 @@ def isa_density(altitude_m: float) -> float:
     return 1.225 * (T / 288.15) ** 4.255876
 
 
-def _mass(params=None):
+def _mass():
     from .wamira_like import mass_properties
 
     return mass_properties()
@@ -162,6 +162,7 @@ def spin_trim(params: StripParameters, de, dr, da, altitude_m, guess=None, sign=
     else:
         hi[3] = -1e-3
     modes = []
+    closest = (np.inf, None)
     for x0 in starts:
         x0 = np.clip(x0, lo + 1e-6, hi - 1e-6)
         # unbounded (bounds made the trust region miss the unstable modes); the answer is
@@ -170,7 +171,10 @@ def spin_trim(params: StripParameters, de, dr, da, altitude_m, guess=None, sign=
                             gtol=1e-14, max_nfev=400,
                             args=(params, de, dr, da, rho, mp, I))
         res = float(np.linalg.norm(sol.fun))
-        if res > 1e-7 or np.any(sol.x < lo) or np.any(sol.x > hi):
+        inside = not (np.any(sol.x < lo) or np.any(sol.x > hi))
+        if inside and res < closest[0]:
+            closest = (res, sol.x)
+        if res > 1e-7 or not inside:
             continue
         if any(np.allclose(sol.x[:4], m["x"][:4], rtol=1e-4, atol=1e-6) for m in modes):
             continue
@@ -180,7 +184,10 @@ def spin_trim(params: StripParameters, de, dr, da, altitude_m, guess=None, sign=
     if all_modes:
         return sorted(results, key=lambda d: d["alpha_rad"])
     if not results:
-        return {"success": False, "message": "no steady spin converged from the starts",
+        return {"success": False,
+                "message": "no steady spin converged from the starts; try a guess "
+                           "(V, alpha, beta, Omega, theta, phi) near the expected mode",
+                "closest_x": closest[1], "closest_residual": closest[0],
                 "wall_time_s": time.perf_counter() - t0}
     if guess is not None:
         scale = np.array([50.0, 1.0, 1.0, 1.0, 1.0, 1.0])

@@ -1,0 +1,231 @@
+"""Full 6-DOF steady-spin trim (REFERENCE.md section 4, phase 2), the well-posed 6x6 form.
+
+Unknowns z = (V, alpha, beta, Omega, theta, phi); body rate omega_B = Omega k_B with
+k_B = (-sin theta, sin phi cos theta, cos phi cos theta) (the spin axis is vertical), heading
+psi = 0 (ignorable), controls, thrust and altitude fixed (density frozen: quasi-steady).
+Residual: (Vdot, alpha-dot, beta-dot, pdot, qdot, rdot) of ``SpinModel.steady_f`` (alpha-dot = 0
+seen by the aerodynamics) at the state built from z, scaled to O(1):
+
+    (Vdot, V alpha-dot, V beta-dot) / g          (specific force imbalance, in g)
+    I @ omega-dot / (m g L), L = (b, cbar, b)    (moment imbalance per weight x length)
+
+The square system is solved by Ipopt (zero objective, six equality constraints, exact
+Jacobian and Hessian from CasADi, sign of Omega fixed by its bounds), then polished by Newton
+steps on the square system until the scaled residual is <= 1e-12 (accepted if <= 1e-9).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..errors import TrimError
+from ..units import G0, rad2deg
+
+RESIDUAL_TOL = 1e-9  #: accepted scaled residual norm of a spin mode
+_POLISH_TOL = 1e-12
+
+
+def quaternion_from_euler_ca(phi, theta, psi):
+    """Unit quaternion (scalar first, NED -> body) from 3-2-1 Euler angles, CasADi expressions."""
+    cp, sp = ca.cos(phi / 2), ca.sin(phi / 2)
+    ct, st = ca.cos(theta / 2), ca.sin(theta / 2)
+    cs, ss = ca.cos(psi / 2), ca.sin(psi / 2)
+    return ca.vertcat(cp * ct * cs + sp * st * ss, sp * ct * cs - cp * st * ss,
+                      cp * st * cs + sp * ct * ss, cp * ct * ss - sp * st * cs)
+
+
+def spin_axis_body(theta, phi, lib=ca):
+    """k_B, the vertical (NED down) unit vector in body axes."""
+    return (-lib.sin(theta), lib.sin(phi) * lib.cos(theta), lib.cos(phi) * lib.cos(theta))
+
+
+def state_from_spin(z, altitude, lib=ca):
+    """13-state vector (CasADi) of the steady spin z = (V, alpha, beta, Omega, theta, phi), psi = 0."""
+    V, al, be, Om, th, ph = (z[i] for i in range(6))
+    k = spin_axis_body(th, ph)
+    return ca.vertcat(V, al, be, Om * k[0], Om * k[1], Om * k[2], quaternion_from_euler_ca(ph, th, 0.0),
+                      0.0, 0.0, altitude)
+
+
+def residual_scales(aircraft):
+    """Row scaling of the residual (see module docstring), as a numpy vector of 6."""
+    m, g = aircraft.mass.mass_kg, aircraft.geometry
+    return np.array([1 / G0, 1 / G0, 1 / G0, 1 / (m * G0 * g.b_m), 1 / (m * G0 * g.cbar_m), 1 / (m * G0 * g.b_m)])
+
+
+def spin_residual_function(model) -> ca.Function:
+    """``spin_residual(z[6], u[4], altitude[1]) -> res[6]``, the scaled steady-spin residual.
+
+    The C code generator exports exactly this Function (name and signature are fixed).
+    """
+    z, u, h = ca.MX.sym("z", 6), ca.MX.sym("u", 4), ca.MX.sym("altitude", 1)
+    xdot = model.steady_f()(state_from_spin(z, h), u)
+    V = z[0]
+    inertia = ca.DM(model.aircraft.mass.inertia)
+    sc = residual_scales(model.aircraft)
+    res = ca.vertcat(xdot[0] * sc[0], V * xdot[1] * sc[1], V * xdot[2] * sc[2],
+                     ca.diag(ca.DM(sc[3:])) @ (inertia @ xdot[3:6]))
+    return ca.Function("spin_residual", [z, u, h], [res], ["z", "u", "altitude"], ["res"])
+
+
+class SpinTrimmer:
+    """CasADi objects of the spin trim of one model (built once, reused over many solves).
+
+    Holds the residual Function, its Jacobian and an Ipopt solver per sign of Omega. Build one per
+    model and process; never pickle it (CasADi Functions do not travel between processes).
+    """
+
+    def __init__(self, model, ipopt_options=None):
+        self.model = model
+        self.residual = spin_residual_function(model)
+        z, u, h = ca.MX.sym("z", 6), ca.MX.sym("u", 4), ca.MX.sym("h", 1)
+        r = self.residual(z, u, h)
+        self.jacobian = ca.Function("spin_residual_jac", [z, u, h], [r, ca.jacobian(r, z), ca.jacobian(r, u)])
+        p = ca.vertcat(u, h)
+        nlp = {"x": z, "p": p, "f": 0.0 * z[0], "g": r}
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-11, "ipopt.max_iter": 200,
+                "ipopt.mu_strategy": "adaptive", "ipopt.nlp_scaling_method": "none",
+                "error_on_fail": False}
+        opts.update(ipopt_options or {})
+        self.solver = ca.nlpsol("spin_trim", "ipopt", nlp, opts)
+
+    def bounds(self, sign):
+        """Box of (V, alpha, beta, Omega, theta, phi) for a spin of the given sign of Omega."""
+        lo = np.array([5.0, math.radians(-5), math.radians(-45), 1e-3, math.radians(-89.5), math.radians(-89.5)])
+        hi = np.array([250.0, math.radians(95), math.radians(45), 15.0, math.radians(89.5), math.radians(89.5)])
+        if sign < 0:
+            lo[3], hi[3] = -15.0, -1e-3
+        return lo, hi
+
+    def newton(self, z, u, h, max_steps=8):
+        """Newton polish on the square system; returns (z, residual norm, steps)."""
+        z = np.array(z, float)
+        r = np.asarray(self.jacobian(z, u, h)[0], float).ravel()
+        n = 0
+        for n in range(1, max_steps + 1):
+            if np.linalg.norm(r) <= _POLISH_TOL:
+                return z, float(np.linalg.norm(r)), n - 1
+            r_, J, _ = (np.asarray(a, float) for a in self.jacobian(z, u, h))
+            try:
+                dz = np.linalg.solve(J, -r_.ravel())
+            except np.linalg.LinAlgError:
+                break
+            z_new = z + dz
+            r_new = np.asarray(self.residual(z_new, u, h), float).ravel()
+            if np.linalg.norm(r_new) >= np.linalg.norm(r):
+                break
+            z, r = z_new, r_new
+        return z, float(np.linalg.norm(r)), n
+
+    def solve(self, u, altitude_m, guess, sign=None):
+        """Solve from ``guess`` (6); returns (z, residual norm, iterations, solve time, status)."""
+        u = np.asarray(u, float).ravel()
+        if u.size == 3:
+            u = np.append(u, 0.0)
+        guess = np.asarray(guess, float).ravel()
+        sign = float(np.sign(guess[3])) if sign is None else float(np.sign(sign))
+        lo, hi = self.bounds(sign)
+        x0 = np.clip(guess, lo + 1e-9, hi - 1e-9)
+        t0 = time.perf_counter()
+        sol = self.solver(x0=x0, p=np.append(u, altitude_m), lbx=lo, ubx=hi, lbg=0.0, ubg=0.0)
+        stats = self.solver.stats()
+        z = np.asarray(sol["x"], float).ravel()
+        z, res, nsteps = self.newton(z, u, altitude_m)
+        dt = time.perf_counter() - t0
+        iters = int(stats.get("iter_count", 0)) + nsteps
+        inside = bool(np.all(z >= lo - 1e-9) and np.all(z <= hi + 1e-9))
+        return z, res, iters, dt, stats.get("return_status", "?"), inside
+
+
+@dataclass
+class SpinMode:
+    """A steady spin: the trim point, what produced it, and (after ``modes``) its stability. SI/rad."""
+
+    z: np.ndarray            #: (V, alpha, beta, Omega, theta, phi)
+    u: np.ndarray            #: (de, dr, da, thrust)
+    altitude_m: float
+    x: np.ndarray            #: 13-state vector (psi = 0, position 0), for simulation
+    V: float
+    alpha: float
+    beta: float
+    Omega: float
+    theta: float
+    phi: float
+    p: float
+    q: float
+    r: float
+    sigma: float
+    Rs: float
+    gamma: float
+    omega_star: float
+    descent_rate: float
+    period: float
+    residual_norm: float
+    iterations: int
+    solve_time: float
+    status: str = ""
+    eigenvalues: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
+    stable: bool | None = None
+    modes_info: list = field(default_factory=list)  #: per eigen-mode: frequency, damping ratio
+    source: str = ""
+
+    def to_json(self):
+        d = rad2deg
+        return {"alpha_deg": d(self.alpha), "omega_star": self.omega_star, "V_mps": self.V,
+                "beta_deg": d(self.beta), "Rs_m": self.Rs, "theta_deg": d(self.theta), "phi_deg": d(self.phi),
+                "p_radps": self.p, "q_radps": self.q, "r_radps": self.r, "Omega_radps": self.Omega,
+                "stable": self.stable, "eigenvalues": [{"re": float(e.real), "im": float(e.imag)}
+                                                       for e in self.eigenvalues],
+                "eigenmodes": self.modes_info,
+                "residual_norm": self.residual_norm, "sigma_deg": d(self.sigma), "gamma_deg": d(self.gamma),
+                "period_s": self.period, "descent_rate_mps": self.descent_rate, "iterations": self.iterations,
+                "solve_time_s": self.solve_time, "status": self.status, "source": self.source,
+                "controls": {"de_deg": d(self.u[0]), "dr_deg": d(self.u[1]), "da_deg": d(self.u[2]),
+                             "thrust_N": float(self.u[3])},
+                "altitude_m": self.altitude_m}
+
+
+def spin_mode_from_z(model, z, u, altitude_m, residual_norm=float("nan"), iterations=0, solve_time=0.0,
+                     status=""):
+    """The :class:`SpinMode` outputs of a trim point z (no stability yet)."""
+    from ..dynamics import make_state
+
+    z = np.asarray(z, float).ravel()
+    u = np.asarray(u, float).ravel()
+    V, al, be, Om, th, ph = z
+    k = np.array(spin_axis_body(th, ph, np))
+    w = Om * k
+    v = V * np.array([math.cos(al) * math.cos(be), math.sin(be), math.sin(al) * math.cos(be)])
+    sig = math.acos(float(np.clip(w @ v / (abs(Om) * V), -1.0, 1.0)))
+    b = model.aircraft.geometry.b_m
+    x = make_state(V, al, be, *w, phi=ph, theta=th, psi=0.0, altitude=altitude_m)
+    return SpinMode(z=z, u=u, altitude_m=float(altitude_m), x=x, V=V, alpha=al, beta=be, Omega=Om, theta=th,
+                    phi=ph, p=w[0], q=w[1], r=w[2], sigma=math.copysign(sig, Om), Rs=V * math.sin(sig) / abs(Om),
+                    gamma=-(math.pi / 2 - sig), omega_star=Om * b / (2 * V), descent_rate=float(k @ v),
+                    period=2 * math.pi / abs(Om), residual_norm=float(residual_norm), iterations=int(iterations),
+                    solve_time=float(solve_time), status=str(status))
+
+
+def spin_trim(model, u, altitude_m, guess, trimmer=None, sign=None) -> SpinMode:
+    """Full 6-DOF steady spin at controls ``u`` (rad, thrust N), altitude (m), from ``guess`` (6).
+
+    ``guess`` is (V, alpha, beta, Omega, theta, phi), e.g. ``Phase1Point.guess()``; the sign of
+    its Omega is kept. Raises :class:`TrimError` (``closest`` = the best point and its residual)
+    when the scaled residual stays above 1e-9 or the answer leaves the physical box.
+    """
+    trimmer = trimmer or SpinTrimmer(model)
+    z, res, iters, dt, status, inside = trimmer.solve(u, altitude_m, guess, sign)
+    if not (res <= RESIDUAL_TOL and inside and np.all(np.isfinite(z))):
+        closest = {"z": z, "residual_norm": res, "status": status,
+                   "alpha_deg": rad2deg(z[1]), "V_mps": z[0], "Omega_radps": z[3]}
+        raise TrimError(f"steady spin trim did not converge (Ipopt: {status}; scaled residual {res:.2e} > "
+                        f"{RESIDUAL_TOL:g}; alpha {rad2deg(z[1]):.1f} deg, V {z[0]:.1f} m/s, Omega {z[3]:.2f} rad/s); "
+                        "start from a phase-1 intersection (spin_ocp.spin.phase1) or use find_spin_modes "
+                        "for a multi-start search", closest=closest)
+    return spin_mode_from_z(model, z, u, altitude_m, res, iters, dt, status)
