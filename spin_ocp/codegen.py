@@ -116,7 +116,7 @@ def residual_function(model):
     try:
         from .spin.trim import spin_residual_function
     except ImportError as exc:
-        log.info("spin_residual left out of the C code: spin_ocp.spin.trim.spin_residual_function "
+        log.warning("spin_residual left out of the C code: spin_ocp.spin.trim.spin_residual_function "
                  "is not available (%s)", exc)
         return None
     fun = spin_residual_function(model)
@@ -168,14 +168,14 @@ def generate_c(aircraft, out_dir, force=False) -> dict:
     notes = []
     if "spin_residual" not in funs:
         notes.append("spin_residual not generated: spin_ocp.spin.trim.spin_residual_function not available")
-    text = _generate(ca, out, funs)
+    text = _generate(ca, out, funs, aircraft)
     if "#error" in text and "spin_residual" in funs:
         # e.g. a rootfinder('newton') inside the residual: CasADi writes '#error' for it
         log.warning("spin_residual left out of the C code: it cannot be code-generated "
                     "(use 'fast_newton' or unrolled Newton steps inside it)")
         notes.append("spin_residual not generated: CasADi cannot code-generate it (#error)")
         del funs["spin_residual"]
-        text = _generate(ca, out, funs)
+        text = _generate(ca, out, funs, aircraft)
     if "#error" in text:
         raise CodegenError(f"{out / C_FILE} contains '#error': a function of the model cannot be "
                            "code-generated; look for rootfinder('newton') or external calls in it")
@@ -193,11 +193,15 @@ def generate_c(aircraft, out_dir, force=False) -> dict:
     return paths
 
 
-def _generate(ca, out, funs):
+def _generate(ca, out, funs, aircraft):
     gen = ca.CodeGenerator(C_FILE, {"with_header": True})
     for fun in funs.values():
         gen.add(fun)
     gen.generate(str(out) + "/")
+    banner = ("/* spin_ocp.codegen: spin model of '%s'. %s\n * Provenance: %s\n * Documented interface: "
+              + HEADER + ". */\n") % (aircraft.name, _c_comment(aircraft.label), _c_comment(aircraft.provenance))
+    for name in (GEN_HEADER, C_FILE):
+        (out / name).write_text(banner + (out / name).read_text())
     return (out / C_FILE).read_text()
 
 

@@ -78,6 +78,7 @@ class RectilinearTrim:
             "residuals_SI": dict(zip(RESIDUAL_NAMES, self.residuals)),
             "solver_status": self.solver_status, "success": self.success,
             "iterations": self.iterations, "solve_time_s": self.solve_time_s,
+            "on_bounds": list(self.extra.get("on_bounds", [])),
             "aircraft": self.aircraft_label,
         }
 
@@ -171,7 +172,7 @@ def rectilinear_trim(model, V, altitude, thrust=0.0, guess=None, print_level=0) 
             f"{altitude:.5g} m, thrust {thrust:.4g} N: residual norm {norm:.3g} > {RESIDUAL_TOL:g} "
             f"(Ipopt: {status}); closest point alpha {result.alpha / DEG:.3g} deg, de "
             f"{result.de / DEG:.3g} deg, on bounds: {sat or 'none'}, residuals "
-            f"{dict(zip(RESIDUAL_NAMES, np.round(res, 6)))}. The speed may be below the stall speed "
+            f"{ {n: float(f'{r:.3g}') for n, r in zip(RESIDUAL_NAMES, res)} }. The speed may be below the stall speed "
             "or the controls saturated: try a higher speed, more thrust, or a different guess",
             closest=result)
     return result

@@ -146,7 +146,7 @@ def _draw_aircraft(ax, geo, highlight):
     faces = [_plot_coords(geo[p]) for p in PARTS]
     if highlight:
         fc = [(1.0, 0.55, 0.55, 0.95), (1.0, 0.35, 0.35, 0.95), (1.0, 0.35, 0.35, 0.95), (0.85, 0.1, 0.1, 0.95)]
-        ec, lw = style.HIGHLIGHT, 1.4
+        ec, lw = style.HIGHLIGHT, 2.0
     else:
         fc = [(0.55, 0.55, 0.6, 0.95), (0.70, 0.80, 0.95, 0.95), (0.70, 0.80, 0.95, 0.95), (0.25, 0.35, 0.6, 0.95)]
         ec, lw = "k", 0.6
@@ -168,19 +168,19 @@ def _view(traj, t, pos_ft, quat, name, heading, t0, t1, every, label, events, ou
         d = np.median(np.linalg.norm(np.diff(pos_ft[idx], axis=0), axis=1))
     else:
         d = extent
-    size_ft = float(np.clip(0.8 * d, 0.035 * extent, 0.09 * extent))  # image length on the plot
+    size_ft = float(np.clip(1.0 * d, 0.05 * extent, 0.14 * extent))  # image length on the plot
     scale = max(1.0, size_ft / (max(span, length) / FT))
     lo, hi = _box(pts, 0.6 * size_ft)
 
-    fig = style.new_figure(10.0, 10.0)
-    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    fig = style.new_figure(13.0, 10.0)
+    ax = fig.add_axes((0.0, 0.07, 0.72, 0.83), projection="3d", computed_zorder=False)
     ax.plot(pts[:, 0], pts[:, 1], np.full(len(pts), lo[2]), color="0.7", lw=1.0, zorder=0)
     ax.plot(*pts.T, color="#1f3b73", lw=1.1, zorder=1)
     ned_m = np.column_stack([pos_ft[:, 1], pos_ft[:, 0], -pos_ft[:, 2]]) * FT
-    for i in idx:
+    for i in sorted(idx, key=lambda k: k == ia):  # the highlighted image last, on top
         geo = aircraft_geometry(quat[i], ned_m[i], scale, span, length)
         _draw_aircraft(ax, geo, highlight=(i == ia))
-        if name != "full" or i == ia:
+        if name != "full" or i == ia or abs(t[i] / 10.0 - round(t[i] / 10.0)) < 0.5 * every / 10.0:
             off = 0.45 * size_ft
             ax.text(pos_ft[i, 0] + off, pos_ft[i, 1] + off, pos_ft[i, 2], f"{t[i]:.1f} s", fontsize=8,
                     color=style.HIGHLIGHT if i == ia else "0.25", zorder=5)
@@ -204,16 +204,15 @@ def _view(traj, t, pos_ft, quat, name, heading, t0, t1, every, label, events, ou
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
-    ax.set_box_aspect(tuple(hi - lo))
+    ax.set_box_aspect(tuple(hi - lo), zoom=1.0)
     ax.set_xlabel("east (ft)", labelpad=8)
     ax.set_ylabel("north (ft)", labelpad=8)
-    ax.set_zlabel("altitude (ft)", labelpad=10)
+    ax.set_zlabel("altitude (ft)", labelpad=14)
     ax.view_init(elev=18, azim=-55)
-    ax.legend(handles=handles, loc="upper left", fontsize=8.5, framealpha=0.85, bbox_to_anchor=(0.0, 1.0))
+    fig.legend(handles=handles, loc="center left", fontsize=9.5, frameon=False, bbox_to_anchor=(0.71, 0.5))
     style.title(fig, f"{heading},  t = {t0:.1f} to {t1:.1f} s", label)
-    style.caption(fig, "same scale on every axis; the aircraft images are enlarged, oriented by the "
-                       "attitude quaternion (body to NED)")
-    fig.subplots_adjust(left=0.0, right=0.95, bottom=0.03, top=0.93)
+    fig.text(0.72, 0.30, "Same scale on every axis.\nAircraft images enlarged, oriented by the\n"
+             "attitude quaternion (body to NED axes).", fontsize=9, color="0.3", va="top")
     return style.save(fig, out / f"flightpath_3d_{name}.png")
 
 

@@ -43,9 +43,12 @@ def new_figure(width, height):
 
 
 def provenance(traj, label=None):
-    """The label shown on every figure: ``label`` if given, else ``traj.label``."""
-    text = label if label is not None else getattr(traj, "label", "") or ""
-    return text.strip() or "(no provenance label given)"
+    """The label shown on every figure: ``label`` if given, else ``traj.label``, else
+    ``traj.aircraft_label`` and ``traj.provenance`` (the fields of ``spin_ocp.simulate.Trajectory``)."""
+    if label is None:
+        label = getattr(traj, "label", "") or " - ".join(
+            str(s) for s in (getattr(traj, "aircraft_label", ""), getattr(traj, "provenance", "")) if s)
+    return str(label).strip() or "(no provenance label given)"
 
 
 def title(fig, heading, label, y=0.995):

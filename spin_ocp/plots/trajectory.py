@@ -36,10 +36,11 @@ FIGURE_NAMES = (
 )
 
 
-def _column(fig, traj, rows, heading, label, events, height_ratios=None):
+def _column(fig, traj, rows, heading, label, events, height_ratios=None, min_span=None):
     """Stacked time-history panels sharing the time axis.
 
-    ``rows``: list of (ylabel, [(values, kwargs), ...]) per panel.
+    ``rows``: list of (ylabel, [(values, kwargs), ...]) per panel; ``min_span``: smallest y range
+    shown (so that a constant control does not fill its panel with round-off).
     """
     axes = fig.subplots(len(rows), 1, sharex=True, squeeze=False,
                         gridspec_kw={"height_ratios": height_ratios} if height_ratios else None)[:, 0]
@@ -49,11 +50,18 @@ def _column(fig, traj, rows, heading, label, events, height_ratios=None):
             ax.plot(t, values, **{"lw": 1.5, **kw})
         ax.set_ylabel(ylabel)
         ax.set_xlim(t[0], t[-1])
+        if min_span:
+            data = np.concatenate([np.ravel(v) for v, _ in lines])
+            data = data[np.isfinite(data)]
+            if data.size and np.ptp(data) < min_span:
+                mid = 0.5 * (data.max() + data.min())
+                ax.set_ylim(mid - 0.6 * min_span, mid + 0.6 * min_span)
         if any("label" in kw for _, kw in lines):
             ax.legend(loc="best", ncol=3, framealpha=0.85)
     for k, ax in enumerate(axes):
         style.event_lines(ax, events, labelled=(k == 0))
     axes[-1].set_xlabel("time (s)")
+    fig.align_ylabels(axes)
     style.title(fig, heading, label)
     return axes
 
@@ -68,40 +76,40 @@ def plot_manoeuvre(traj, out_dir, label=None, events=None) -> list[Path]:
     X = lambda n: x[:, IX[n]]  # noqa: E731
     Y = lambda n: y[:, IY[n]]  # noqa: E731
     paths = []
-    top = 0.88  # room for the heading and the event names
 
     with style.rc():
         # (a) controls, figure 11
         fig = style.new_figure(11.0, 8.5)
         _column(fig, traj, [
-            ("elevator de (deg)", [(u[:, IU["de"]] / DEG, {"color": "C0"})]),
-            ("rudder dr (deg)", [(u[:, IU["dr"]] / DEG, {"color": "C1"})]),
-            ("aileron da (deg)", [(u[:, IU["da"]] / DEG, {"color": "C2"})]),
+            ("de (deg)", [(u[:, IU["de"]] / DEG, {"color": "C0"})]),
+            ("dr (deg)", [(u[:, IU["dr"]] / DEG, {"color": "C1"})]),
+            ("da (deg)", [(u[:, IU["da"]] / DEG, {"color": "C2"})]),
             ("thrust (kN)", [(u[:, IU["thrust"]] / 1000.0, {"color": "C3"})]),
-        ], "Manoeuvre control inputs (report fig. 11)", label, events, height_ratios=(1, 1, 1, 0.7))
-        fig.tight_layout(rect=(0, 0.0, 1, top))
+        ], "Manoeuvre control inputs: elevator de, rudder dr, aileron da, thrust (report fig. 11)", label, events,
+            height_ratios=(1, 1, 1, 0.7), min_span=2.0)
+        _layout(fig, 0.0)
         paths.append(style.save(fig, out / FIGURE_NAMES[0]))
 
         # (b) V, alpha, gamma, figure 12
         fig = style.new_figure(11.0, 8.0)
         _column(fig, traj, [
-            ("airspeed V (kt)", [(X("V") / KT, {"color": "C0"})]),
-            ("angle of attack alpha (deg)", [(X("alpha") / DEG, {"color": "C1"})]),
-            ("flight path angle gamma (deg)", [(Y("gamma") / DEG, {"color": "C2"})]),
+            ("V (kt)", [(X("V") / KT, {"color": "C0"})]),
+            ("alpha (deg)", [(X("alpha") / DEG, {"color": "C1"})]),
+            ("gamma (deg)", [(Y("gamma") / DEG, {"color": "C2"})]),
         ], "Manoeuvre time histories: speed, incidence, flight path (report fig. 12)", label, events)
-        fig.tight_layout(rect=(0, 0.0, 1, top))
+        _layout(fig, 0.0)
         paths.append(style.save(fig, out / FIGURE_NAMES[1]))
 
         # (c) beta, Omega*, Euler angles, figure 13
         fig = style.new_figure(11.0, 9.5)
         _column(fig, traj, [
-            ("sideslip beta (deg)", [(X("beta") / DEG, {"color": "C0"})]),
-            ("spin rate Omega* = Omega b/2V", [(Y("omega_star"), {"color": "C1"})]),
-            ("bank phi (deg)", [(style.break_wraps(Y("phi") / DEG), {"color": "C2"})]),
-            ("pitch theta (deg)", [(Y("theta") / DEG, {"color": "C3"})]),
-            ("heading psi (deg)", [(style.break_wraps(Y("psi") / DEG), {"color": "C4"})]),
+            ("beta (deg)", [(X("beta") / DEG, {"color": "C0"})]),
+            ("Omega* = Omega b/2V", [(Y("omega_star"), {"color": "C1"})]),
+            ("phi (deg)", [(style.break_wraps(Y("phi") / DEG), {"color": "C2"})]),
+            ("theta (deg)", [(Y("theta") / DEG, {"color": "C3"})]),
+            ("psi (deg)", [(style.break_wraps(Y("psi") / DEG), {"color": "C4"})]),
         ], "Manoeuvre time histories: sideslip, spin rate, attitude (report fig. 13)", label, events)
-        fig.tight_layout(rect=(0, 0.0, 1, top + 0.02))
+        _layout(fig, 0.0)
         paths.append(style.save(fig, out / FIGURE_NAMES[2]))
 
         # (d) p, q, r total and rotary, nz, figure 14
@@ -111,12 +119,12 @@ def plot_manoeuvre(traj, out_dir, label=None, events=None) -> list[Path]:
             rows.append((f"{n} (rad/s)", [(X(n), {"color": c, "label": f"{n} total"}),
                                          (Y(f"{n}_rot"), {"color": c, "ls": "--", "lw": 1.3,
                                                           "label": f"{n} rotary (about flight path)"})]))
-        rows.append(("normal load factor nz (g)", [(Y("nz"), {"color": "C3"})]))
+        rows.append(("nz (g)", [(Y("nz"), {"color": "C3"})]))
         _column(fig, traj, rows, "Manoeuvre time histories: body rates and normal load factor (report fig. 14)",
                 label, events)
         style.caption(fig, "solid: total body rates; dashed: rotary part Omega x_w (rotation about the "
                            "flight path); the difference is the disturbance rate (report section 5)")
-        fig.tight_layout(rect=(0, 0.025, 1, top + 0.01))
+        _layout(fig, 0.025)
         paths.append(style.save(fig, out / FIGURE_NAMES[3]))
 
         # (e) position against time and ground track, figure 15
@@ -138,7 +146,7 @@ def plot_manoeuvre(traj, out_dir, label=None, events=None) -> list[Path]:
         axg = fig.add_subplot(gs[:, 1])
         _ground_track(axg, t, north, east, events)
         style.title(fig, "Aircraft position (report fig. 15)", label)
-        fig.tight_layout(rect=(0, 0.0, 1, top))
+        _layout(fig, 0.0)
         paths.append(style.save(fig, out / FIGURE_NAMES[4]))
 
         # (f) trajectory, figure 16
@@ -159,11 +167,17 @@ def plot_manoeuvre(traj, out_dir, label=None, events=None) -> list[Path]:
             ax.annotate("start", (h[0], alt[0]), xytext=(6, 4), textcoords="offset points", fontsize=9)
             ax.set_aspect("equal", adjustable="datalim")
         style.title(fig, "Manoeuvre trajectory (report fig. 16), equal scales", label)
-        fig.tight_layout(rect=(0, 0.0, 1, 0.90))
+        _layout(fig, 0.0, head_in=0.95)
         paths.append(style.save(fig, out / FIGURE_NAMES[5]))
 
     paths += plot_flightpath_3d(traj, out, label=label, events=events)
     return paths
+
+
+def _layout(fig, bottom=0.0, head_in=1.15):
+    """tight_layout below a fixed band of ``head_in`` inches for the heading and event names."""
+    fig.tight_layout(rect=(0, bottom, 1, 1))
+    fig.subplots_adjust(top=1.0 - head_in / fig.get_figheight())
 
 
 def _mark_events(ax, t, h, v, events):

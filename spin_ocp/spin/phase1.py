@@ -277,30 +277,30 @@ def phase1(model_or_aircraft, u, altitude_m, sign=None, n_alpha=173, n_omega=61)
 
 def pitch_balance_curves(model_or_aircraft, u, altitude_m, alphas_deg=(30, 40, 50, 60, 70), sign=1.0,
                          n_omega=61):
-    """Figure-7 data: aerodynamic Cm and the inertial term (-Cm_req) over Omega* at several alpha (beta = 0)."""
+    """Figure-7 data: aerodynamic Cm and the required Cm (eq 9, = -inertial term) over Omega* at several alpha (beta = 0)."""
     aircraft = getattr(model_or_aircraft, "aircraft", model_or_aircraft)
     aero = getattr(model_or_aircraft, "aero", None) or aircraft.aero
     k = SpinConstants.of(aircraft, altitude_m)
     ev = CoefficientEvaluator(aero, *u[:3])
     oms = sign * np.linspace(0.01, OMEGA_STAR_MAX, n_omega)
-    out = {"omega_star": oms, "alpha_deg": list(alphas_deg), "Cm_aero": [], "Cm_inertial": []}
+    out = {"omega_star": oms, "alpha_deg": list(alphas_deg), "Cm_aero": [], "Cm_required": []}
     for a in alphas_deg:
         al = math.radians(a)
         C = ev(np.zeros_like(oms), np.full_like(oms, al), oms)
         CL, _ = lift_drag(C, al, 0.0)
         out["Cm_aero"].append(C[:, 4])
-        out["Cm_inertial"].append(-k.required(al, 0.0, oms, k.sigma(CL, oms))[:, 1])
+        out["Cm_required"].append(k.required(al, 0.0, oms, k.sigma(CL, oms))[:, 1])
     return out
 
 
 def roll_balance_curves(model_or_aircraft, result: Phase1Result, alphas_deg=(30, 40, 50, 60, 70)):
-    """Figure-8 data: aerodynamic Cl and the inertial term over beta along the pitch curve."""
+    """Figure-8 data: aerodynamic Cl and the required Cl (eq 10, = -inertial term) over beta along the pitch curve."""
     aircraft = getattr(model_or_aircraft, "aircraft", model_or_aircraft)
     aero = getattr(model_or_aircraft, "aero", None) or aircraft.aero
     k = result.constants
     ev = CoefficientEvaluator(aero, *result.controls)
     betas = np.linspace(*BETA_RANGE, 51)
-    out = {"beta": betas, "alpha_deg": [], "Cl_aero": [], "Cl_inertial": [], "omega_star": []}
+    out = {"beta": betas, "alpha_deg": [], "Cl_aero": [], "Cl_required": [], "omega_star": []}
     for a in alphas_deg:
         al = math.radians(a)
         om = float(np.interp(al, result.alpha, result.omega_star))
@@ -311,5 +311,5 @@ def roll_balance_curves(model_or_aircraft, result: Phase1Result, alphas_deg=(30,
         out["alpha_deg"].append(a)
         out["omega_star"].append(om)
         out["Cl_aero"].append(C[:, 3])
-        out["Cl_inertial"].append(-k.required(al, betas, om, k.sigma(CL, om))[:, 0])
+        out["Cl_required"].append(k.required(al, betas, om, k.sigma(CL, om))[:, 0])
     return out

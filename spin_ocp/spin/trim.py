@@ -89,7 +89,7 @@ class SpinTrimmer:
         p = ca.vertcat(u, h)
         nlp = {"x": z, "p": p, "f": 0.0 * z[0], "g": r}
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-11, "ipopt.max_iter": 200,
+                "ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-11, "ipopt.max_iter": 100,
                 "ipopt.mu_strategy": "adaptive", "ipopt.nlp_scaling_method": "none",
                 "error_on_fail": False}
         opts.update(ipopt_options or {})
@@ -202,7 +202,7 @@ def spin_mode_from_z(model, z, u, altitude_m, residual_norm=float("nan"), iterat
     k = np.array(spin_axis_body(th, ph, np))
     w = Om * k
     v = V * np.array([math.cos(al) * math.cos(be), math.sin(be), math.sin(al) * math.cos(be)])
-    sig = math.acos(float(np.clip(w @ v / (abs(Om) * V), -1.0, 1.0)))
+    sig = math.acos(float(np.clip(k @ v / V, -1.0, 1.0)))  # velocity vs the (downward) spin axis
     b = model.aircraft.geometry.b_m
     x = make_state(V, al, be, *w, phi=ph, theta=th, psi=0.0, altitude=altitude_m)
     return SpinMode(z=z, u=u, altitude_m=float(altitude_m), x=x, V=V, alpha=al, beta=be, Omega=Om, theta=th,

@@ -1,9 +1,14 @@
 """JSBSim twin of ``SpinModel(aircraft, aero=LinearAero(...))``: XML writer and a flight runner.
 
 ``write_aircraft(root, aircraft, aero)`` writes ``root/aircraft/<name>/<name>.xml`` with
-  * the aircraft's mass, inertia (Ixz with JSBSim's default ``negated_crossproduct_inertia``:
-    the XML value is +Ixz and the tensor holds -Ixz, the same convention as spin_ocp), and
-    reference geometry, converted to JSBSim's English units with exact factors;
+  * the aircraft's mass, inertia and
+    reference geometry, converted to JSBSim's English units with exact factors. Ixz: JSBSim's
+    <mass_balance> gives the tensor in the structural frame (x aft, z up) and, by default
+    (negated_crossproduct_inertia="true"), its ELEMENTS; x and z both flip into body axes, so
+    the body tensor's xz element equals the XML <ixz>. spin_ocp's tensor holds -Ixz there, so the
+    XML gets <ixz> = -Ixz (verified: with +Ixz the Ixz = 800 kg m^2 spin case is off by 0.2 rad/s
+    in p, q, r after 10 s; with -Ixz it agrees to 2e-5). Note inertia/ixz-slugs_ft2 reads 0 in
+    JSBSim 1.3.3 whatever the file says: do not use it to check the sign;
   * c.g. = aerodynamic reference point (no transfer moment), no engine, no FCS, an empty
     <ground_reactions> (JSBSim refuses a file without it; no contact points);
   * the LinearAero coefficients as JSBSim <function>s in BODY axes (X, Y, Z positive forward,
@@ -34,6 +39,14 @@ H_REF_M = 3000.0
 
 NAME = "spin_linear"
 HERE = Path(__file__).resolve().parent
+
+
+RE_ATMOS_M = 6356766.0  #: radius JSBSim's standard atmosphere uses for geometric -> geopotential
+
+
+def geopotential(h):
+    """Geopotential altitude (m) of geometric altitude h (m), as JSBSim's standard atmosphere."""
+    return h * RE_ATMOS_M / (RE_ATMOS_M + h)
 
 
 def _v(x):
@@ -118,7 +131,7 @@ def aircraft_xml(aircraft, aero, name=NAME, h_ref_m=H_REF_M):
     <iyy unit="SLUG*FT2">{m.Iyy / SLUG_FT2!r}</iyy>
     <izz unit="SLUG*FT2">{m.Izz / SLUG_FT2!r}</izz>
     <ixy unit="SLUG*FT2">0</ixy>
-    <ixz unit="SLUG*FT2">{m.Ixz / SLUG_FT2!r}</ixz>
+    <ixz unit="SLUG*FT2">{-m.Ixz / SLUG_FT2!r}</ixz>
     <iyz unit="SLUG*FT2">0</iyz>
     <emptywt unit="LBS">{m.mass_kg / LB!r}</emptywt>
     {zero.format(n="CG")}
@@ -193,8 +206,8 @@ def fly(root, ic, controls=(0.0, 0.0, 0.0), T=10.0, dt=1 / 240, record_every=24,
         integrators=INTEGRATORS):
     """Fly the model from ``ic`` (dict for :func:`set_ic`) for T s; (t, states [n, 10], rho [n])."""
     fdm = make_fdm(root, name, dt, integrators)
+    set_controls(fdm, *controls)  # BEFORE run_ic: the derivatives run_ic computes seed the multistep history
     set_ic(fdm, **ic)
-    set_controls(fdm, *controls)
     n = int(round(T / dt))
     ts, xs, rho = [], [], []
     for i in range(n + 1):
@@ -206,3 +219,11 @@ def fly(root, ic, controls=(0.0, 0.0, 0.0), T=10.0, dt=1 / 240, record_every=24,
             set_controls(fdm, *controls)
             fdm.run()
     return np.array(ts), np.array(xs), np.array(rho)
+
+
+if __name__ == "__main__":  # regenerate the committed model (wamira_like, default coefficients)
+    import spin_ocp
+    from spin_ocp.linear_aero import LinearAero
+
+    ac = spin_ocp.load_aircraft("wamira_like")
+    print(write_aircraft(HERE, ac, LinearAero.for_aircraft(ac)) / "aircraft" / NAME / f"{NAME}.xml")

@@ -1,0 +1,304 @@
+"""Benchmark of the generated C model (issue 6): one RK4 step and a 70 s simulation.
+
+Run as ``python bench/bench_codegen.py [--out DIR]``. Measured side by side in one run:
+
+* C:      ``spin_rk4`` in a C loop (generated ``bench_rk4`` program, ns/step, gcc -O3);
+* VM:     the CasADi virtual machine, ``spin_rk4.map(1000)`` called from Python, per step
+          (batch, so the tens of microseconds of a Python call are spread over 1000 steps),
+          and ``spin_rk4.mapaccum(7000)`` for the 70 s simulation (one call);
+* JSBSim: ``FGFDMExec.run()`` of the c172x shipped with the pip package at its default
+          dt (1/120 s), called from Python (so it includes one Python->C++ call per step);
+* tables: one evaluation of each B-spline table alone, in C, to show what limits the C step.
+
+Writes ``bench/results/codegen.json`` (medians, ratios, machine). Takes about a minute
+(most of it compiling the C file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+N_STEPS_70 = 7000  # 70 s at dt 0.01
+
+TABLE_BENCH_C = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "tables_gen.h"
+static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts); return ts.tv_sec + 1e-9 * ts.tv_nsec; }
+typedef int (*fun_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+typedef int (*work_t)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
+static double bench(const char* name, fun_t f, work_t wk, int n_in, long n, int reps) {
+  casadi_int na, nr, niw, nw; wk(&na, &nr, &niw, &nw);
+  const casadi_real** arg = malloc(na * sizeof(*arg)); casadi_real** res = malloc(nr * sizeof(*res));
+  casadi_int* iw = malloc((niw + 1) * sizeof(*iw)); casadi_real* w = malloc((nw + 1) * sizeof(*w));
+  casadi_real in[64][8], out[16], acc = 0, best = 1e30;
+  int i, j, r; long k;
+  srand(1);
+  for (i = 0; i < 64; ++i) for (j = 0; j < 8; ++j) in[i][j] = 0.9 * ((double)rand() / RAND_MAX - 0.5);
+  res[0] = out;
+  for (r = 0; r < reps; ++r) {
+    double t0 = now();
+    for (k = 0; k < n; ++k) { arg[0] = in[k & 63]; f(arg, res, iw, w, 0); acc += out[0]; }
+    double t = (now() - t0) / n; if (t < best) best = t;
+  }
+  printf("%s %.6g %g\n", name, 1e9 * best, acc);
+  free(arg); free(res); free(iw); free(w);
+  return best;
+}
+/* the table calls of one evaluation of spin_f, in its order (cache effects included) */
+static double bench_mix(int n_it, long n, int reps) {
+  casadi_real in[8] = {0.1, -0.2, 0.05, 0.8, 0.3, 0, 0, 0}, out[16], acc = 0, best = 1e30;
+  casadi_real w[4096]; casadi_int iw[512];
+  const casadi_real* arg[16]; casadi_real* res[16];
+  long k; int i, r;
+  arg[0] = in; res[0] = out;
+  for (r = 0; r < reps; ++r) {
+    double t0 = now();
+    for (k = 0; k < n; ++k) {
+      in[4] = 0.3 + 1e-6 * (k & 255);
+      for (i = 0; i < n_it; ++i) {
+        tab_base_xz(arg, res, iw, w, 0); acc += out[0];
+        tab_aileron_xz(arg, res, iw, w, 0); acc += out[0];
+      }
+      tab_base(arg, res, iw, w, 0); tab_aileron(arg, res, iw, w, 0); tab_damping(arg, res, iw, w, 0);
+      acc += out[0];
+    }
+    double t = (now() - t0) / n; if (t < best) best = t;
+  }
+  printf("mix_per_f %.6g %g\n", 1e9 * best, acc);
+  return best;
+}
+int main(int argc, char** argv) {
+  long n = 200000;
+  int n_it = argc > 1 ? atoi(argv[1]) : 13;
+  BENCH_CALLS
+  bench_mix(n_it, 2000, 5);
+  return 0;
+}
+"""
+
+
+def run(cmd, cwd, timeout=900):
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{cmd} failed:\n{proc.stdout}\n{proc.stderr}")
+    return proc.stdout
+
+
+def bench_c(out, x0, u0, repeats=7):
+    (out / "bench_state.txt").write_text(" ".join(f"{v:.17g}" for v in [*x0, *u0]) + "\n")
+
+    def times(n):
+        lines = run([str(out / "bench_rk4"), str(n), str(repeats), "0.01"], out).splitlines()
+        ns = [float(ln.split()[1]) for ln in lines if ln.startswith("ns_per_step")]
+        tot = [float(ln.split()[3]) for ln in lines if ln.startswith("ns_per_step")]
+        return ns, tot
+
+    ns, _ = times(2000)
+    _, tot70 = times(N_STEPS_70)
+    return statistics.median(ns), statistics.median(tot70)
+
+
+def bench_vm(funs, x0, u0, repeats=7):
+    rk4 = funs["spin_rk4"]
+    F = rk4.map(1000)
+    X = np.tile(np.asarray(x0)[:, None], (1, 1000))
+    U = np.tile(np.asarray(u0)[:, None], (1, 1000))
+    F(X, U, 0.01)
+    per_step = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        F(X, U, 0.01)
+        per_step.append((time.perf_counter() - t0) / 1000)
+    sim = rk4.mapaccum(N_STEPS_70)
+    t70 = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        sim(x0, u0, 0.01)
+        t70.append(time.perf_counter() - t0)
+    single = []
+    for _ in range(200):  # one Python-level call of one step, for reference
+        t0 = time.perf_counter()
+        rk4(x0, u0, 0.01)
+        single.append(time.perf_counter() - t0)
+    return statistics.median(per_step), statistics.median(t70), statistics.median(single)
+
+
+def bench_jsbsim(repeats=5):
+    try:
+        import jsbsim
+    except ImportError:
+        return None
+    try:
+        jsbsim.FGJSBBase().debug_lvl = 0
+    except Exception:  # noqa: BLE001 - banner suppression is optional
+        pass
+    # c172x asks for a CSV log (JSBout172B.csv) in the working folder: run it in a scratch folder
+    cwd = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix="spin_jsbsim_") as scratch:
+        os.chdir(scratch)
+        try:
+            return _bench_jsbsim(jsbsim, repeats)
+        finally:
+            os.chdir(cwd)
+
+
+def _bench_jsbsim(jsbsim, repeats):
+    fdm = jsbsim.FGFDMExec(None)  # default root: jsbsim.get_default_root_dir()
+    fdm.load_model("c172x")
+    fdm.disable_output()
+    fdm["ic/h-sl-ft"] = 10000.0
+    fdm["ic/vc-kts"] = 100.0
+    fdm.run_ic()
+    dt = fdm.get_delta_t()
+    n70 = int(round(70.0 / dt))
+    per_step, t70 = [], []
+    for _ in range(repeats):
+        fdm.run_ic()
+        t0 = time.perf_counter()
+        for _ in range(n70):
+            fdm.run()
+        t = time.perf_counter() - t0
+        t70.append(t)
+        per_step.append(t / n70)
+    return {"model": "c172x", "dt_s": dt, "step_s": statistics.median(per_step),
+            "sim70_s": statistics.median(t70), "steps_70s": n70,
+            "root": jsbsim.get_default_root_dir(), "version": getattr(jsbsim, "__version__", "?")}
+
+
+def bench_tables(aircraft, out, n_it):
+    """ns per evaluation of each table (with its input clamping) and of spin_f, in C."""
+    import casadi as ca
+
+    aero = aircraft.aero
+    tabs = {"base": aero.base, "base_xz": aero.base_xz, "aileron": aero.aileron,
+            "aileron_xz": aero.aileron_xz, "damping": aero.damping_table}
+    gen = ca.CodeGenerator("tables_gen.c", {"with_header": True})
+    calls = []
+    for name, tab in tabs.items():
+        # inputs in [-0.45, 0.45] (rad, Omega*): inside the tested ranges
+        x = ca.MX.sym("x", len(tab.axes))
+        gen.add(ca.Function(f"tab_{name}", [x], [tab(*ca.vertsplit(x))]))
+        calls.append(f'bench("{name}", tab_{name}, tab_{name}_work, {len(tab.axes)}, n, 5);')
+    gen.generate(str(out) + "/")
+    src = TABLE_BENCH_C.replace("BENCH_CALLS", "\n  ".join(calls))
+    (out / "bench_tables.c").write_text(src)
+    run(["gcc", "-O3", "-fPIC", "-o", "bench_tables", "bench_tables.c", "tables_gen.c", "-lm"], out)
+    res = {}
+    for ln in run([str(out / "bench_tables"), str(n_it)], out).splitlines():
+        name, ns, _ = ln.split()
+        res[name] = float(ns)
+    return res
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=None, help="build folder (default: a temporary folder)")
+    ap.add_argument("--aircraft", default="wamira_like")
+    args = ap.parse_args(argv)
+
+    import casadi as ca
+
+    import spin_ocp
+    from spin_ocp import codegen
+    from spin_ocp.dynamics import SpinModel
+
+    aircraft = spin_ocp.load_aircraft(args.aircraft)
+    tmp = None
+    if args.out is None:
+        tmp = tempfile.TemporaryDirectory(prefix="spin_codegen_bench_")
+        out = Path(tmp.name)
+    else:
+        out = Path(args.out)
+    t0 = time.perf_counter()
+    codegen.generate_c(aircraft, out, force=True)
+    t_gen = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    codegen.build(out)
+    t_build = time.perf_counter() - t0
+    c_size = (out / codegen.C_FILE).stat().st_size
+    x0, u0 = codegen.example_initial_state(aircraft)
+    funs = codegen.build_functions(aircraft)
+
+    c_step, c_70 = bench_c(out, x0, u0)
+    vm_step, vm_70, vm_single = bench_vm(funs, x0, u0)
+    js = bench_jsbsim()
+    tdir = out / "tables"
+    tdir.mkdir(exist_ok=True)
+    n_it = SpinModel(aircraft).iterations
+    tabs = bench_tables(aircraft, tdir, n_it)
+    per_f = {"base": 1, "aileron": 1, "damping": 1, "base_xz": n_it, "aileron_xz": n_it}
+    table_ns_per_step = 4 * sum(per_f[k] * tabs[k] for k in per_f)  # each table hot in cache
+    mix_ns_per_step = 4 * tabs["mix_per_f"]  # the tables of spin_f called in turn
+
+    res = {
+        "machine": {"processor": platform.processor(), "machine": platform.machine(),
+                    "cpu_count": os.cpu_count(), "python": platform.python_version(),
+                    "casadi": ca.__version__, "numpy": np.__version__, "platform": platform.platform(),
+                    "load_average_1_5_15": list(os.getloadavg())},
+        "aircraft": aircraft.name, "label": aircraft.label,
+        "codegen": {"c_file_bytes": c_size, "generate_s": t_gen, "make_O3_s": t_build},
+        "rk4_step_s": {"c_loop": c_step * 1e-9, "casadi_vm_map1000": vm_step,
+                       "casadi_single_python_call": vm_single,
+                       "jsbsim_run_python": js["step_s"] if js else None},
+        "sim_70s_s": {"c_rk4_dt0.01": c_70, "casadi_vm_mapaccum7000": vm_70,
+                      "jsbsim_c172x_default_dt": js["sim70_s"] if js else None},
+        "jsbsim": js,
+        "tables_ns_per_eval_c": tabs,
+        "table_evals_per_rk4_step": {k: 4 * v for k, v in per_f.items()},
+        "tables_ns_per_rk4_step_isolated": table_ns_per_step,
+        "tables_ns_per_rk4_step_in_turn": mix_ns_per_step,
+        "alpha_dot_iterations": n_it,
+    }
+    ratios = {"vm_over_c_step": vm_step / (c_step * 1e-9), "vm_over_c_70s": vm_70 / c_70}
+    if js:
+        ratios.update({"jsbsim_over_c_step": js["step_s"] / (c_step * 1e-9),
+                       "jsbsim_over_c_70s": js["sim70_s"] / c_70})
+    ratios["tables_share_of_c_step_isolated"] = table_ns_per_step / c_step
+    ratios["tables_share_of_c_step_in_turn"] = mix_ns_per_step / c_step
+    res["ratios"] = ratios
+
+    print(f"C file {c_size / 1e6:.1f} MB; generate {t_gen:.1f} s; make (-O3) {t_build:.1f} s")
+    print(f"{'':34s}{'per step':>14s}{'70 s simulation':>18s}")
+    print(f"{'generated C, C loop (dt 0.01)':34s}{c_step / 1e3:11.2f} us{c_70 * 1e3:15.2f} ms")
+    print(f"{'CasADi VM map(1000)/mapaccum':34s}{vm_step * 1e6:11.2f} us{vm_70 * 1e3:15.2f} ms"
+          f"   VM/C = {ratios['vm_over_c_step']:.2f} per step, {ratios['vm_over_c_70s']:.2f} per 70 s")
+    print(f"{'CasADi one Python call':34s}{vm_single * 1e6:11.2f} us")
+    if js:
+        print(f"{'JSBSim c172x run() dt ' + format(js['dt_s'], '.4g'):34s}{js['step_s'] * 1e6:11.2f} us"
+              f"{js['sim70_s'] * 1e3:15.2f} ms   C/JSBSim = {1 / ratios['jsbsim_over_c_step']:.1f} per step, "
+              f"{1 / ratios['jsbsim_over_c_70s']:.1f} per 70 s ({js['steps_70s']} JSBSim steps, 7000 C steps)")
+    print("one table evaluation in C (ns): " + ", ".join(f"{k} {v:.0f}" for k, v in tabs.items()
+                                                         if k != "mix_per_f"))
+    print(f"tables per RK4 step ({4 * (3 + 2 * n_it)} evaluations, {n_it} alpha-dot iterations per f): "
+          f"{table_ns_per_step / 1e3:.1f} us from the isolated times "
+          f"({100 * ratios['tables_share_of_c_step_isolated']:.0f}% of the C step), "
+          f"{mix_ns_per_step / 1e3:.1f} us called in turn as in spin_f "
+          f"({100 * ratios['tables_share_of_c_step_in_turn']:.0f}%)")
+    print(f"load average during the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+    path = HERE / "results" / "codegen.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    from spin_ocp.results import write_json
+
+    write_json(path, res)
+    print(f"wrote {path}")
+    if tmp is not None:
+        tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,289 @@
+"""Declaration of an optimal spin-recovery problem, apart from its transcription (rockit style).
+
+A :class:`RecoveryProblem` says *what* is wanted: the aircraft, the developed spin it starts
+from, the objective, the terminal "recovered" conditions, the path limits, the control limits
+and rate limits, and the bounds on the free final time. How it is discretised and solved lives
+in :mod:`spin_ocp.recovery.transcription` and :mod:`spin_ocp.recovery.solve`.
+
+Everything is SI and radians; degrees and feet appear only in the TOML file
+(:func:`load_recovery_problem`), with the unit in the key.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ProblemFileError
+from ..units import DEG, FT, KT
+
+OBJECTIVES = ("min_altitude_loss", "min_time")
+INTEGRATORS = ("rk4", "cvodes")
+HESSIANS = ("exact", "limited-memory")
+
+
+@dataclass(frozen=True)
+class InitialSpin:
+    """The developed spin the recovery starts from.
+
+    Either the pro-spin controls and altitude (the steady spin is trimmed at them), or an explicit
+    13-state ``state`` (then the controls are the ones held in that state).
+    """
+
+    de: float = -25 * DEG
+    dr: float = -25 * DEG
+    da: float = 0.0
+    thrust_N: float = 0.0
+    altitude_m: float = 10000 * FT
+    state: tuple | None = None  #: explicit 13-state (SI); None -> steady-spin trim
+
+    @property
+    def u(self) -> np.ndarray:
+        return np.array([self.de, self.dr, self.da, self.thrust_N])
+
+    def describe(self) -> dict:
+        d = {"de_deg": self.de / DEG, "dr_deg": self.dr / DEG, "da_deg": self.da / DEG,
+             "thrust_N": self.thrust_N, "altitude_m": self.altitude_m, "altitude_ft": self.altitude_m / FT}
+        if self.state is not None:
+            d["explicit_state"] = list(self.state)
+        return d
+
+
+@dataclass(frozen=True)
+class TerminalConditions:
+    """'Recovered' at the final time: alpha <= alpha_max, |p|,|q|,|r| <= rate_tol, gamma >= gamma_min."""
+
+    alpha_max: float = 15 * DEG
+    rate_tol: float = 0.1  #: rad/s
+    gamma_min: float = 0.0
+
+
+@dataclass(frozen=True)
+class PathLimits:
+    """Limits along the path; None takes the aircraft's envelope (n_min, n_max, Vne)."""
+
+    alpha_min: float = -20 * DEG
+    alpha_max: float = 95 * DEG  #: the data base is extrapolated beyond its tested 0..90 deg
+    beta_max: float = 30 * DEG
+    n_min: float | None = None
+    n_max: float | None = None
+    V_max: float | None = None
+
+
+@dataclass(frozen=True)
+class TranscriptionOptions:
+    """How to discretise and solve (read by the transcription, carried for the problem file)."""
+
+    N: int = 100
+    integrator: str = "rk4"
+    substeps: int = 2
+    hessian: str = "exact"
+    max_iter: int = 500
+    tol: float = 1e-6
+    fixed_point_tol: float = 1e-6  #: tolerance of the alpha-dot loop inside the NLP's model
+    print_level: int = 0
+    threads: int = 2
+
+
+@dataclass(frozen=True)
+class BaselineOptions:
+    """Parameters of the two conventional recoveries simulated as baselines (and initial guess)."""
+
+    standard_de_forward: float = 10 * DEG  #: stick forward after the anti-spin rudder
+    standard_de_delay_s: float = 1.0
+    standard_stop_rate: float = 0.35  #: yaw rate |r| (rad/s) below which the rotation counts as stopped
+    standard_pull_de: float = -12 * DEG  #: elevator of the pull-out
+    report_neutral_delay_s: float = 3.5  #: report: anti-spin rudder at 45 s, trim controls at 48.5 s
+    report_trim_speed_mps: float = 90 * KT  #: glide trim whose controls the report returns to
+    t_max_s: float = 60.0
+
+
+@dataclass(frozen=True)
+class RecoveryProblem:
+    """An optimal spin recovery: declared, not yet transcribed."""
+
+    aircraft: object
+    initial: InitialSpin = field(default_factory=InitialSpin)
+    objective: str = "min_altitude_loss"
+    control_rate_weight: float = 1e-3  #: regulariser on the control rates (dimensionless weight)
+    time_weight: float = 1e-2  #: small weight on T in min_altitude_loss (picks the earliest recovery)
+    terminal: TerminalConditions = field(default_factory=TerminalConditions)
+    path: PathLimits = field(default_factory=PathLimits)
+    T_min_s: float = 2.0
+    T_max_s: float = 30.0
+    thrust: str = "fixed"  #: 'fixed' (held at the spin's thrust, 0 by default) or 'free'
+    limits: dict | None = None  #: {'de': (lo, hi), ...} rad; None -> the aircraft's
+    rate_limits: dict | None = None  #: {'de': rad/s, ...}; None -> the aircraft's
+    thrust_rate_Nps: float = 3000.0
+    options: TranscriptionOptions = field(default_factory=TranscriptionOptions)
+    baselines: BaselineOptions = field(default_factory=BaselineOptions)
+    name: str = "recovery"
+
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise ProblemFileError(f"objective {self.objective!r} unknown; choose one of {OBJECTIVES}")
+        if self.options.integrator not in INTEGRATORS:
+            raise ProblemFileError(f"integrator {self.options.integrator!r} unknown; choose one of {INTEGRATORS}")
+        if self.options.hessian not in HESSIANS:
+            raise ProblemFileError(f"hessian {self.options.hessian!r} unknown; choose one of {HESSIANS}")
+        if not 0 < self.T_min_s < self.T_max_s:
+            raise ProblemFileError(f"need 0 < T_min_s < T_max_s, got {self.T_min_s}, {self.T_max_s}")
+        if self.thrust not in ("fixed", "free"):
+            raise ProblemFileError(f"thrust must be 'fixed' or 'free', got {self.thrust!r}")
+        if self.options.N < 4 or self.options.substeps < 1:
+            raise ProblemFileError("need N >= 4 intervals and substeps >= 1")
+
+    # ---- resolved limits (SI) -------------------------------------------------------------
+    def control_limits(self) -> dict:
+        lim = dict(self.aircraft.controls.limits)
+        lim.update(self.limits or {})
+        return lim
+
+    def control_rate_limits(self) -> dict:
+        rl = dict(self.aircraft.controls.rate_limits)
+        rl.update(self.rate_limits or {})
+        return rl
+
+    def envelope(self) -> tuple:
+        """(n_min, n_max, V_max)."""
+        env = self.aircraft.envelope
+        p = self.path
+        return (env.n_min if p.n_min is None else p.n_min, env.n_max if p.n_max is None else p.n_max,
+                env.Vne_mps if p.V_max is None else p.V_max)
+
+    def with_options(self, **kw) -> "RecoveryProblem":
+        """A copy with some :class:`TranscriptionOptions` changed."""
+        return replace(self, options=replace(self.options, **kw))
+
+    def describe(self) -> dict:
+        n_min, n_max, vmax = self.envelope()
+        return {"objective": self.objective, "initial_spin": self.initial.describe(),
+                "terminal": {"alpha_max_deg": self.terminal.alpha_max / DEG,
+                             "rate_tol_radps": self.terminal.rate_tol,
+                             "gamma_min_deg": self.terminal.gamma_min / DEG},
+                "path": {"alpha_min_deg": self.path.alpha_min / DEG, "alpha_max_deg": self.path.alpha_max / DEG,
+                         "beta_max_deg": self.path.beta_max / DEG, "n_min": n_min, "n_max": n_max,
+                         "V_max_mps": vmax},
+                "T_bounds_s": [self.T_min_s, self.T_max_s], "thrust": self.thrust,
+                "control_limits_deg": {k: [v[0] / DEG, v[1] / DEG] for k, v in self.control_limits().items()},
+                "rate_limits_dps": {k: v / DEG for k, v in self.control_rate_limits().items()},
+                "weights": {"control_rate": self.control_rate_weight, "time": self.time_weight},
+                "transcription": {"N": self.options.N, "integrator": self.options.integrator,
+                                  "substeps": self.options.substeps, "hessian": self.options.hessian}}
+
+
+# ---- problem files ------------------------------------------------------------------------------
+_SECTIONS = {
+    "": {"name", "aircraft", "objective", "thrust", "initial_spin", "terminal", "path", "time", "weights",
+         "controls", "transcription", "baselines"},
+    "initial_spin": {"de_deg", "dr_deg", "da_deg", "thrust_N", "altitude_ft", "altitude_m", "state"},
+    "terminal": {"alpha_max_deg", "rate_tol_radps", "gamma_min_deg"},
+    "path": {"alpha_min_deg", "alpha_max_deg", "beta_max_deg", "n_min", "n_max", "V_max_mps"},
+    "time": {"T_min_s", "T_max_s"},
+    "weights": {"control_rate", "time"},
+    "controls": {"de_deg", "dr_deg", "da_deg", "de_rate_dps", "dr_rate_dps", "da_rate_dps", "thrust_rate_Nps"},
+    "transcription": {"N", "integrator", "substeps", "hessian", "max_iter", "tol", "fixed_point_tol",
+                      "print_level", "threads"},
+    "baselines": {"standard_de_forward_deg", "standard_de_delay_s", "standard_stop_rate_radps",
+                  "standard_pull_de_deg", "report_neutral_delay_s", "report_trim_speed_kt", "t_max_s"},
+}
+
+
+def _check(d, section, where):
+    if not isinstance(d, dict):
+        raise ProblemFileError(f"{where}: [{section}] must be a table")
+    unknown = sorted(set(d) - _SECTIONS[section])
+    if unknown:
+        raise ProblemFileError(f"{where}: unknown key(s) {unknown} in [{section or 'top level'}]; "
+                               f"allowed: {sorted(_SECTIONS[section])}")
+
+
+def _num(d, key, where, default):
+    if key not in d:
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ProblemFileError(f"{where}: '{key}' must be a number, got {v!r}")
+    return float(v)
+
+
+def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
+    """Read a recovery problem file (TOML, degrees/feet in unit-suffixed keys); unknown keys raise."""
+    path = Path(path)
+    where = str(path)
+    try:
+        cfg = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ProblemFileError(f"{where}: no such problem file; see problems/recovery_min_altitude.toml") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(f"{where}: not valid TOML ({exc})") from None
+    _check(cfg, "", where)
+    for s in _SECTIONS:
+        if s:
+            _check(cfg.get(s, {}), s, where)
+    if aircraft is None:
+        from ..aircraft import load_aircraft
+
+        aircraft = load_aircraft(cfg.get("aircraft", "wamira_like"))
+    s = cfg.get("initial_spin", {})
+    if "altitude_ft" in s and "altitude_m" in s:
+        raise ProblemFileError(f"{where}: give altitude_ft or altitude_m in [initial_spin], not both")
+    alt = _num(s, "altitude_m", where, _num(s, "altitude_ft", where, 10000.0) * FT)
+    state = s.get("state")
+    if state is not None and (not isinstance(state, list) or len(state) != 13):
+        raise ProblemFileError(f"{where}: [initial_spin] state must be a list of 13 numbers (SI, rad)")
+    init = InitialSpin(de=_num(s, "de_deg", where, -25.0) * DEG, dr=_num(s, "dr_deg", where, -25.0) * DEG,
+                       da=_num(s, "da_deg", where, 0.0) * DEG, thrust_N=_num(s, "thrust_N", where, 0.0),
+                       altitude_m=alt, state=None if state is None else tuple(float(v) for v in state))
+    t = cfg.get("terminal", {})
+    term = TerminalConditions(alpha_max=_num(t, "alpha_max_deg", where, 15.0) * DEG,
+                              rate_tol=_num(t, "rate_tol_radps", where, 0.1),
+                              gamma_min=_num(t, "gamma_min_deg", where, 0.0) * DEG)
+    p = cfg.get("path", {})
+    pl = PathLimits(alpha_min=_num(p, "alpha_min_deg", where, -20.0) * DEG,
+                    alpha_max=_num(p, "alpha_max_deg", where, 95.0) * DEG,
+                    beta_max=_num(p, "beta_max_deg", where, 30.0) * DEG,
+                    n_min=_num(p, "n_min", where, None), n_max=_num(p, "n_max", where, None),
+                    V_max=_num(p, "V_max_mps", where, None))
+    c = cfg.get("controls", {})
+    limits, rates = {}, {}
+    for n in ("de", "dr", "da"):
+        if f"{n}_deg" in c:
+            v = c[f"{n}_deg"]
+            if not (isinstance(v, list) and len(v) == 2 and v[0] < v[1]):
+                raise ProblemFileError(f"{where}: [controls] {n}_deg must be [min, max] with min < max")
+            limits[n] = (v[0] * DEG, v[1] * DEG)
+        if f"{n}_rate_dps" in c:
+            rates[n] = _num(c, f"{n}_rate_dps", where, None) * DEG
+    tr = cfg.get("transcription", {})
+    d = TranscriptionOptions()
+    opts = TranscriptionOptions(
+        N=int(_num(tr, "N", where, d.N)), integrator=str(tr.get("integrator", d.integrator)),
+        substeps=int(_num(tr, "substeps", where, d.substeps)), hessian=str(tr.get("hessian", d.hessian)),
+        max_iter=int(_num(tr, "max_iter", where, d.max_iter)), tol=_num(tr, "tol", where, d.tol),
+        fixed_point_tol=_num(tr, "fixed_point_tol", where, d.fixed_point_tol),
+        print_level=int(_num(tr, "print_level", where, d.print_level)),
+        threads=int(_num(tr, "threads", where, d.threads)))
+    b = cfg.get("baselines", {})
+    db = BaselineOptions()
+    bo = BaselineOptions(
+        standard_de_forward=_num(b, "standard_de_forward_deg", where, db.standard_de_forward / DEG) * DEG,
+        standard_de_delay_s=_num(b, "standard_de_delay_s", where, db.standard_de_delay_s),
+        standard_stop_rate=_num(b, "standard_stop_rate_radps", where, db.standard_stop_rate),
+        standard_pull_de=_num(b, "standard_pull_de_deg", where, db.standard_pull_de / DEG) * DEG,
+        report_neutral_delay_s=_num(b, "report_neutral_delay_s", where, db.report_neutral_delay_s),
+        report_trim_speed_mps=_num(b, "report_trim_speed_kt", where, db.report_trim_speed_mps / KT) * KT,
+        t_max_s=_num(b, "t_max_s", where, db.t_max_s))
+    tm, w = cfg.get("time", {}), cfg.get("weights", {})
+    dflt = RecoveryProblem.__dataclass_fields__
+    return RecoveryProblem(
+        aircraft=aircraft, initial=init, objective=str(cfg.get("objective", "min_altitude_loss")),
+        control_rate_weight=_num(w, "control_rate", where, dflt["control_rate_weight"].default),
+        time_weight=_num(w, "time", where, dflt["time_weight"].default),
+        terminal=term, path=pl, T_min_s=_num(tm, "T_min_s", where, 2.0), T_max_s=_num(tm, "T_max_s", where, 30.0),
+        thrust=str(cfg.get("thrust", "fixed")), limits=limits or None, rate_limits=rates or None,
+        thrust_rate_Nps=_num(c, "thrust_rate_Nps", where, 3000.0), options=opts, baselines=bo,
+        name=str(cfg.get("name", path.stem)))

@@ -1,0 +1,103 @@
+"""Spin-mode atlas: ``find_spin_modes`` over a grid of control settings, through any executor.
+
+Each cell runs in a worker that rebuilds the model from the aircraft name or folder (CasADi
+Functions are never pickled). The executor is anything with the ``concurrent.futures``
+interface: a ``ProcessPoolExecutor`` (default, 2 workers, 'spawn' start) or a Dask cluster's
+``dask.distributed.Client(address).get_executor()`` when a scheduler address is given.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import multiprocessing
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False):
+    """One cell (runs in a worker): modes at (de, dr, da) rad as JSON-ready dicts (no CasADi objects)."""
+    from ..aircraft import load_aircraft
+    from ..dynamics import SpinModel
+    from .modes import find_spin_modes
+
+    t0 = time.perf_counter()
+    model = SpinModel(load_aircraft(aircraft_ref))
+    modes = find_spin_modes(model, [de, dr, da, 0.0], altitude_m, both_signs=both_signs)
+    return {"de_deg": math.degrees(de), "dr_deg": math.degrees(dr), "da_deg": math.degrees(da),
+            "modes": [m.to_json() for m in modes], "wall_time_s": time.perf_counter() - t0}
+
+
+@dataclass
+class Atlas:
+    """Modes per cell of a de x dr grid (degrees only in the dict keys of ``cells``)."""
+
+    de_deg: list
+    dr_deg: list
+    da_deg: float
+    altitude_m: float
+    cells: list = field(default_factory=list)  #: row-major over (de, dr)
+    aircraft: str = ""
+
+    def cell(self, i, j):
+        return self.cells[i * len(self.dr_deg) + j]
+
+    def grids(self):
+        """(n_modes, n_stable, stable flat-spin alpha in deg (NaN if none)), arrays (n_de, n_dr)."""
+        n = np.zeros((len(self.de_deg), len(self.dr_deg)), int)
+        ns = np.zeros_like(n)
+        a = np.full(n.shape, np.nan)
+        for i in range(n.shape[0]):
+            for j in range(n.shape[1]):
+                ms = self.cell(i, j)["modes"]
+                n[i, j] = len(ms)
+                st = [m["alpha_deg"] for m in ms if m["stable"]]
+                ns[i, j] = len(st)
+                if st:
+                    a[i, j] = max(st)
+        return n, ns, a
+
+    def to_json(self):
+        return {"aircraft": self.aircraft, "de_deg": self.de_deg, "dr_deg": self.dr_deg, "da_deg": self.da_deg,
+                "altitude_m": self.altitude_m, "cells": self.cells}
+
+
+def make_executor(scheduler=None, workers=2):
+    """(executor, closer): a Dask executor if ``scheduler`` is an address, else a process pool."""
+    if scheduler:
+        from dask.distributed import Client
+
+        client = Client(scheduler)
+        return client.get_executor(), client.close
+    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    return ex, ex.shutdown
+
+
+def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=3048.0, executor=None, workers=2,
+               scheduler=None, progress=print, both_signs=False):
+    """Atlas over de x dr (degrees at this edge) at da; cells through ``executor`` (or a new one).
+
+    ``aircraft_ref`` is a shipped aircraft name or a folder path (a string: workers load it).
+    """
+    de_deg, dr_deg = [float(v) for v in de_deg], [float(v) for v in dr_deg]
+    own = executor is None
+    closer = None
+    if own:
+        executor, closer = make_executor(scheduler, workers)
+    try:
+        keys = [(i, j) for i in range(len(de_deg)) for j in range(len(dr_deg))]
+        futs = {executor.submit(atlas_cell, str(aircraft_ref), math.radians(de_deg[i]), math.radians(dr_deg[j]),
+                                math.radians(da_deg), float(altitude_m), both_signs): (i, j) for i, j in keys}
+        done = {}
+        for n, fut in enumerate(cf.as_completed(futs), 1):
+            done[futs[fut]] = res = fut.result()
+            if progress:
+                st = sum(m["stable"] for m in res["modes"])
+                progress(f"[{n}/{len(keys)}] de {res['de_deg']:+.1f} dr {res['dr_deg']:+.1f} deg: "
+                         f"{len(res['modes'])} mode(s), {st} stable ({res['wall_time_s']:.1f} s)")
+    finally:
+        if own and closer:
+            closer()
+    return Atlas(de_deg, dr_deg, float(da_deg), float(altitude_m), [done[k] for k in keys], str(aircraft_ref))

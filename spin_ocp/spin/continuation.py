@@ -1,0 +1,203 @@
+"""Pseudo-arclength continuation of the 6x6 steady-spin system in one control.
+
+Unknowns w = (z, mu): z = (V, alpha, beta, Omega, theta, phi) and the control mu (dr by
+default; de or da selectable), scaled as w_s = (V/50, alpha, beta, Omega, theta, phi, mu).
+Predictor along the unit tangent t (null vector of the exact 6x7 Jacobian [F_z F_mu], from
+CasADi, oriented continuously); corrector: Newton on the bordered system
+[F(w); t . (w - w_pred)] = 0. The branch passes turning points (folds in mu) because the arc
+length, not mu, parameterises it; a fold shows as a sign change of dmu/ds.
+
+Stability at each point from the eigenvalues of the full 8-state dynamics (``modes``). Where
+the number of eigenvalues with positive real part changes, a bifurcation is marked: a real
+eigenvalue crossing zero -> "fold/branch", a complex pair crossing -> "Hopf".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConvergenceError
+from ..units import rad2deg
+from .modes import ModeFinder
+from .trim import spin_mode_from_z
+
+PARAM_INDEX = {"de": 0, "dr": 1, "da": 2}
+_SCALE = np.array([50.0, 1, 1, 1, 1, 1, 1])
+
+
+@dataclass
+class Branch:
+    """A continued branch: arrays over the points (SI/rad), stability and bifurcation markers."""
+
+    param: str
+    mu: np.ndarray
+    z: np.ndarray                 #: (n, 6)
+    omega_star: np.ndarray
+    residual_norm: np.ndarray
+    stable: np.ndarray
+    max_real: np.ndarray
+    eigenvalues: list
+    turning_points: list = field(default_factory=list)
+    bifurcations: list = field(default_factory=list)
+    u: np.ndarray | None = None
+    altitude_m: float = 0.0
+    stop_reason: str = ""
+
+    def to_json(self):
+        d = rad2deg
+        return {"param": self.param, f"{self.param}_deg": d(self.mu), "alpha_deg": d(self.z[:, 1]),
+                "V_mps": self.z[:, 0], "beta_deg": d(self.z[:, 2]), "Omega_radps": self.z[:, 3],
+                "theta_deg": d(self.z[:, 4]), "phi_deg": d(self.z[:, 5]), "omega_star": self.omega_star,
+                "residual_norm": self.residual_norm, "stable": self.stable.tolist(), "max_real_eig": self.max_real,
+                "eigenvalues": [[{"re": float(e.real), "im": float(e.imag)} for e in ev] for ev in self.eigenvalues],
+                "turning_points": self.turning_points, "bifurcations": self.bifurcations,
+                "fixed_controls": {"de_deg": d(self.u[0]), "dr_deg": d(self.u[1]), "da_deg": d(self.u[2]),
+                                   "thrust_N": float(self.u[3])}, "altitude_m": self.altitude_m, "stop_reason": self.stop_reason}
+
+
+def _eval(finder, ws, u, h, k):
+    w = ws * _SCALE
+    uu = u.copy()
+    uu[k] = w[6]
+    F, Jz, Ju = (np.asarray(a, float) for a in finder.trimmer.jacobian(w[:6], uu, h))
+    J = np.hstack([Jz * _SCALE[:6], Ju[:, k:k + 1]])
+    return F.ravel(), J
+
+
+def _tangent(J, prev=None):
+    _, _, vt = np.linalg.svd(J)
+    t = vt[-1]
+    if prev is not None and t @ prev < 0:
+        t = -t
+    return t
+
+
+def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, max_step=0.05,
+                  min_step=1e-4, max_points=400, finder=None, progress=None):
+    """Continue a spin trim z0 (at control ``u``) in ``param`` until it reaches ``mu_end`` (rad).
+
+    Starts in the direction of ``mu_end``; stops at ``mu_end`` (the last point is placed on it),
+    after ``max_points``, or when the branch leaves the physical box. ``progress(i, mu, alpha)``
+    is called per point. Returns a :class:`Branch`.
+    """
+    finder = finder or ModeFinder(model)
+    u = np.asarray(u, float).ravel()
+    if u.size == 3:
+        u = np.append(u, 0.0)
+    k = PARAM_INDEX[param]
+    mu0 = u[k]
+    lo, hi = finder.trimmer.bounds(np.sign(z0[3]))
+    mu_lo, mu_hi = model.aero.control_ranges[param]  # the tables do not extend beyond the controls
+    # polish the start
+    z0, res, _ = finder.trimmer.newton(z0, u, altitude_m)
+    if res > 1e-9:
+        raise ConvergenceError(f"continuation start is not a spin trim (residual {res:.1e}); "
+                               "start from a mode of find_spin_modes")
+    w = np.append(z0, mu0) / _SCALE
+    F, J = _eval(finder, w, u, altitude_m, k)
+    t = _tangent(J)
+    direction = np.sign(mu_end - mu0) or 1.0
+    if t[6] * direction < 0:
+        t = -t
+    pts, ts = [w.copy()], [t.copy()]
+    h = step
+    stop = f"reached max_points = {max_points}"
+    while len(pts) < max_points:
+        wp = pts[-1] + h * ts[-1]
+        wn, ok = wp.copy(), False
+        for it in range(12):
+            F, J = _eval(finder, wn, u, altitude_m, k)
+            G = np.append(F, ts[-1] @ (wn - wp))
+            if np.linalg.norm(G) < 1e-12:
+                ok = True
+                break
+            A = np.vstack([J, ts[-1]])
+            try:
+                wn = wn - np.linalg.solve(A, G)
+            except np.linalg.LinAlgError:
+                break
+        if not ok:
+            F, _ = _eval(finder, wn, u, altitude_m, k)
+            ok = np.linalg.norm(F) < 1e-10
+        if not ok or np.linalg.norm(wn - pts[-1]) > 3 * h:
+            h /= 2
+            if h < min_step:
+                stop = "corrector failed at the minimum step (singular point or steep turn)"
+                break
+            continue
+        zf = wn[:6] * _SCALE[:6]
+        if np.any(zf < lo) or np.any(zf > hi):
+            stop = "left the physical box (V, alpha, beta, Omega, theta, phi)"
+            break
+        _, J = _eval(finder, wn, u, altitude_m, k)
+        t = _tangent(J, ts[-1])
+        # stop at mu_end or at the control range: place the last point on it (corrector at fixed mu)
+        target = None
+        for cand, why in ((mu_end, "reached the end value"), (mu_lo, "reached the control range"),
+                          (mu_hi, "reached the control range")):
+            if (wn[6] - cand) * (pts[-1][6] - cand) < 0 or (wn[6] == cand != pts[-1][6]):
+                target, stop = cand, why
+                break
+        if target is None and not (mu_lo - 1e-12 <= wn[6] <= mu_hi + 1e-12):
+            stop = "reached the control range"
+            break
+        if target is not None:
+            mu_end_ = target
+            frac = (mu_end_ - pts[-1][6]) / (wn[6] - pts[-1][6])
+            zt = pts[-1][:6] + frac * (wn[:6] - pts[-1][:6])
+            uu = u.copy()
+            uu[k] = mu_end_
+            zz, rr, _ = finder.trimmer.newton(zt * _SCALE[:6], uu, altitude_m)
+            if rr < 1e-9 and np.linalg.norm(zz / _SCALE[:6] - zt) < 3 * h:
+                pts.append(np.append(zz / _SCALE[:6], mu_end_))
+                ts.append(t)
+                break
+            h /= 2  # the end point did not converge from the interpolated guess: approach it closer
+            if h < min_step:
+                stop = "could not place the end point on " + stop.split()[-1]
+                break
+            continue
+        pts.append(wn)
+        ts.append(t)
+        if progress:
+            progress(len(pts), wn[6], zf[1])
+        h = min(h * (1.5 if it <= 3 else 1.0), max_step)
+    W = np.array(pts) * _SCALE
+    mus, Z = W[:, 6], W[:, :6]
+    b = model.aircraft.geometry.b_m
+    eigs, stable, maxre, resn = [], [], [], []
+    for zi, mi in zip(Z, mus):
+        uu = u.copy()
+        uu[k] = mi
+        mode = finder.stability(spin_mode_from_z(model, zi, uu, altitude_m))
+        eigs.append(mode.eigenvalues)
+        stable.append(mode.stable)
+        maxre.append(float(np.max(mode.eigenvalues.real)))
+        resn.append(float(np.linalg.norm(np.asarray(finder.trimmer.residual(zi, uu, altitude_m)))))
+    T = np.array(ts)
+    turning = []
+    for i in range(1, len(T)):
+        if T[i - 1, 6] * T[i, 6] < 0:
+            j = i if abs(T[i, 6]) < abs(T[i - 1, 6]) else i - 1
+            turning.append({"index": j, f"{param}_deg": float(rad2deg(mus[j])), "alpha_deg": float(rad2deg(Z[j, 1]))})
+    bif = []
+    for i in range(1, len(eigs)):
+        a, c = eigs[i - 1], eigs[i]
+        nr = lambda ev: int(np.sum((ev.real > 0) & (np.abs(ev.imag) < 1e-9)))
+        nc = lambda ev: int(np.sum((ev.real > 0) & (np.abs(ev.imag) >= 1e-9)))
+        if nr(a) != nr(c) or nc(a) != nc(c):
+            kind = "Hopf" if nc(a) != nc(c) else "fold/branch"
+            fr = maxre[i - 1] / (maxre[i - 1] - maxre[i]) if maxre[i - 1] != maxre[i] else 0.5
+            fr = min(max(fr, 0.0), 1.0)
+            entry = {"index": i, "type": kind, f"{param}_deg": float(rad2deg(mus[i - 1] + fr * (mus[i] - mus[i - 1]))),
+                     "alpha_deg": float(rad2deg(Z[i - 1, 1] + fr * (Z[i, 1] - Z[i - 1, 1]))),
+                     "stable_after": bool(stable[i])}
+            if kind == "Hopf":
+                im = [abs(e.imag) for e in c if e.real > 0 and abs(e.imag) >= 1e-9] or \
+                     [abs(e.imag) for e in a if e.real > 0 and abs(e.imag) >= 1e-9]
+                entry["frequency_radps"] = float(min(im)) if im else None
+            bif.append(entry)
+    return Branch(param, mus, Z, Z[:, 3] * b / (2 * Z[:, 0]), np.array(resn), np.array(stable, bool),
+                  np.array(maxre), eigs, turning, bif, u, float(altitude_m), stop)

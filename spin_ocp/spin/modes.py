@@ -1,0 +1,202 @@
+"""Every steady spin mode of a control setting, and its stability.
+
+Search: multi-start of the full trim (``trim.SpinTrimmer``) from every phase-1 intersection and
+from a grid of guesses over alpha (15-85 deg by default) with the sign of Omega given by the
+rudder's pro-spin direction (-sign(dr); +1 at dr = 0), optionally also the opposite sign.
+Converged points (scaled residual <= 1e-9, inside the physical box) are deduplicated.
+
+Stability: eigenvalues of the exact (CasADi) Jacobian of the *full* dynamics ``SpinModel.f``
+(alpha-dot loop active, not the trim form) reduced to the 8 states (V, alpha, beta, p, q, r,
+theta, phi). Why 8 and not 13: heading psi and the horizontal position are ignorable (the
+equations do not depend on them), so they add only zero eigenvalues; altitude enters only
+through the density, which changes over tens of seconds while the spin modes act over a
+second — the trim is quasi-steady in altitude by construction (it descends), so altitude
+is frozen; and the quaternion carries one redundant direction (its norm), which the
+Euler angles theta, phi remove without a constraint. The Euler form is singular only at
+theta = +-90 deg, which a spin with alpha < 90 deg never reaches (theta ~ alpha - 90 deg).
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from ..units import G0, rad2deg
+from .phase1 import CoefficientEvaluator, SpinConstants, lift_drag, phase1
+from .trim import RESIDUAL_TOL, SpinTrimmer, quaternion_from_euler_ca, spin_mode_from_z
+
+REDUCED_STATES = ("V", "alpha", "beta", "p", "q", "r", "theta", "phi")
+
+
+def reduced_dynamics(model) -> ca.Function:
+    """``f8(y[8], u[4], altitude) -> ydot[8]`` and its exact Jacobian, from the full ``model.f``."""
+    y, u, h = ca.MX.sym("y", 8), ca.MX.sym("u", 4), ca.MX.sym("h", 1)
+    th, ph = y[6], y[7]
+    x = ca.vertcat(y[0:6], quaternion_from_euler_ca(ph, th, 0.0), 0.0, 0.0, h)
+    xd = model.f(x, u)
+    p, q, r = y[3], y[4], y[5]
+    ydot = ca.vertcat(xd[0:6], q * ca.cos(ph) - r * ca.sin(ph),
+                      p + ca.tan(th) * (q * ca.sin(ph) + r * ca.cos(ph)))
+    return ca.Function("f8", [y, u, h], [ydot, ca.jacobian(ydot, y)], ["y", "u", "altitude"], ["ydot", "A"])
+
+
+def eigen_summary(ev):
+    """Per eigenvalue (one of each complex pair): natural frequency, damping ratio, oscillatory flag."""
+    out = []
+    for e in sorted(ev, key=lambda e: (e.real, -abs(e.imag))):
+        if e.imag < -1e-9:
+            continue
+        mag = abs(e)
+        osc = abs(e.imag) > 1e-9
+        out.append({"re": float(e.real), "im": float(abs(e.imag)), "oscillatory": bool(osc),
+                    "natural_frequency_radps": float(mag) if osc else None,
+                    "damped_frequency_radps": float(abs(e.imag)) if osc else None,
+                    "damping_ratio": float(-e.real / mag) if (osc and mag > 0) else None,
+                    "time_constant_s": float(-1 / e.real) if (not osc and e.real != 0) else None,
+                    "period_s": float(2 * math.pi / abs(e.imag)) if osc else None})
+    return out
+
+
+class ModeFinder:
+    """CasADi objects for mode search and stability of one model (build once per process)."""
+
+    def __init__(self, model):
+        self.model = model
+        self.trimmer = SpinTrimmer(model)
+        self.f8 = reduced_dynamics(model)
+
+    def stability(self, mode):
+        """Fill ``mode.eigenvalues``, ``mode.stable``, ``mode.modes_info`` (returns the mode)."""
+        y = np.array([mode.V, mode.alpha, mode.beta, mode.p, mode.q, mode.r, mode.theta, mode.phi])
+        ydot, A = (np.asarray(a, float) for a in self.f8(y, mode.u, mode.altitude_m))
+        ev = np.linalg.eigvals(A)
+        mode.eigenvalues = np.array(sorted(ev, key=lambda e: (-e.real, e.imag)))
+        mode.stable = bool(np.max(ev.real) < 0.0)
+        mode.modes_info = eigen_summary(ev)
+        return mode
+
+
+def _guess(consts, ev, p1, alpha, sign):
+    """A start (V, alpha, beta, Omega, theta, phi) at ``alpha`` from the phase-1 curves, or generic."""
+    om = float(np.interp(alpha, p1.alpha, p1.omega_star)) if p1 is not None else np.nan
+    be = float(np.interp(alpha, p1.alpha, p1.beta)) if p1 is not None else np.nan
+    if not np.isfinite(om) or p1.sign != sign:
+        om = sign * 0.3
+    if not np.isfinite(be) or p1.sign != sign:
+        be = -sign * math.radians(5.0)
+    C = ev.scalar(be, alpha, om)
+    CL, CD = lift_drag(C, alpha, be)
+    CD = max(float(CD), 0.05)
+    V = math.sqrt(2 * consts.m * G0 / (consts.rho * consts.S * CD))
+    V = min(max(V, 20.0), 200.0)
+    Om = 2 * V * om / consts.b
+    sig = float(consts.sigma(max(float(CL), 0.1), om))
+    e = be + sig
+    theta = -math.asin(math.cos(alpha) * math.cos(e))
+    phi = math.atan2(math.sin(e), math.sin(alpha) * math.cos(e))
+    return np.array([V, alpha, be, Om, theta, phi])
+
+
+def _same(z1, z2, tol=1e-5):
+    s = np.array([50.0, 1, 1, 1, 1, 1])
+    return np.linalg.norm((np.asarray(z1) - np.asarray(z2)) / s) < tol
+
+
+def find_spin_modes(model, u, altitude_m, alpha_grid_deg=None, both_signs=False, finder=None,
+                    include_phase1=True, return_phase1=False):
+    """All spin modes at controls ``u`` = (de, dr, da[, thrust]) (rad, N) and altitude (m).
+
+    Returns a list of :class:`~spin_ocp.spin.trim.SpinMode`, sorted by sign of Omega and alpha,
+    each with residual <= 1e-9 and its eigenvalues (``stable``); with ``return_phase1`` also the
+    :class:`~spin_ocp.spin.phase1.Phase1Result` of each sign searched, as ``(modes, phase1s)``.
+    """
+    u = np.asarray(u, float).ravel()
+    if u.size == 3:
+        u = np.append(u, 0.0)
+    finder = finder or ModeFinder(model)
+    alpha_grid = np.radians(np.arange(15.0, 85.1, 5.0) if alpha_grid_deg is None else alpha_grid_deg)
+    pro = -1.0 if u[1] > 0 else 1.0
+    signs = (pro, -pro) if both_signs else (pro,)
+    consts = SpinConstants.of(model.aircraft, altitude_m)
+    ev = CoefficientEvaluator(model.aero, *u[:3])
+    modes, p1s = [], []
+    for sign in signs:
+        p1 = phase1(model, u, altitude_m, sign=sign) if include_phase1 else None
+        p1s.append(p1)
+        starts = [("phase1", pt.guess()) for pt in (p1.points if p1 is not None else [])]
+        starts += [("grid", _guess(consts, ev, p1, a, sign)) for a in alpha_grid]
+        for src, g in starts:
+            z, res, iters, dt, status, inside = finder.trimmer.solve(u, altitude_m, g, sign)
+            if not (res <= RESIDUAL_TOL and inside and np.all(np.isfinite(z))):
+                continue
+            if any(_same(z, m.z) for m in modes):
+                continue
+            mode = spin_mode_from_z(model, z, u, altitude_m, res, iters, dt, status)
+            mode.source = src
+            modes.append(finder.stability(mode))
+    modes.sort(key=lambda m: (-np.sign(m.Omega), m.alpha))
+    return (modes, p1s) if return_phase1 else modes
+
+
+def format_modes(modes):
+    """A printable table of modes."""
+    head = (f"{'alpha':>7} {'Om*':>6} {'V':>6} {'beta':>6} {'Rs':>6} {'theta':>7} {'phi':>6} "
+            f"{'period':>6} {'stable':>6} {'max Re':>8} {'resid':>8}")
+    units = f"{'deg':>7} {'':>6} {'m/s':>6} {'deg':>6} {'m':>6} {'deg':>7} {'deg':>6} {'s':>6}"
+    lines = [head, units]
+    for m in modes:
+        mr = max(e.real for e in m.eigenvalues) if len(m.eigenvalues) else float("nan")
+        lines.append(f"{rad2deg(m.alpha):7.2f} {m.omega_star:6.3f} {m.V:6.1f} {rad2deg(m.beta):6.2f} "
+                     f"{m.Rs:6.2f} {rad2deg(m.theta):7.2f} {rad2deg(m.phi):6.2f} {m.period:6.2f} "
+                     f"{str(m.stable):>6} {mr:8.3f} {m.residual_norm:8.1e}")
+    return "\n".join(lines)
+
+
+#: Hill & Martin (1990) Table 1, de = dr = -25 deg, da = 0
+TABLE1 = [
+    {"source": "Ref. 5 (tunnel)", "alpha_deg": 48.0, "omega_star": 0.28, "V_mps": 46.0, "beta_deg": -4.0, "Rs_m": 1.4},
+    {"source": "FDSM(1) approximate (eqs 7-17)", "alpha_deg": 47.5, "omega_star": 0.276, "V_mps": 46.0,
+     "beta_deg": -3.58, "Rs_m": 1.48},
+    {"source": "FDSM(2) full 6-DOF trim", "alpha_deg": 49.6, "omega_star": 0.341, "V_mps": 44.3,
+     "beta_deg": -5.14, "Rs_m": 1.00},
+]
+TABLE1_CAVEAT = ("spin_ocp rows use SYNTHETIC aerodynamic tables (a strip-theory model tuned to reproduce "
+                 "Table 1), not the Wamira's unpublished wind-tunnel data; agreement is by construction "
+                 "of that tuning, not a validation.")
+
+
+def table1_comparison(model, altitude_m=3048.0):
+    """The report's Table 1 beside our phase-1 and full-trim spin at de = dr = -25 deg, da = 0.
+
+    Our rows are the phase-1 intersection and the full-trim mode nearest the report's
+    alpha 49.6 deg (the flat spin). Returns {'rows': [...], 'caveat': str, 'all_modes': [...]}.
+    """
+    u = np.array([math.radians(-25), math.radians(-25), 0.0, 0.0])
+    modes, p1s = find_spin_modes(model, u, altitude_m, return_phase1=True)
+    target = math.radians(49.6)
+    rows = [dict(r) for r in TABLE1]
+    pts = p1s[0].points if p1s and p1s[0] is not None else []
+    if pts:
+        p = min(pts, key=lambda p: abs(p.alpha - target))
+        rows.append({"source": "spin_ocp phase 1 (eqs 7-17, SYNTHETIC tables)", "alpha_deg": rad2deg(p.alpha),
+                     "omega_star": p.omega_star, "V_mps": p.V, "beta_deg": rad2deg(p.beta), "Rs_m": p.Rs})
+    if modes:
+        m = min(modes, key=lambda m: abs(m.alpha - target))
+        rows.append({"source": "spin_ocp full 6-DOF trim (SYNTHETIC tables)", "alpha_deg": rad2deg(m.alpha),
+                     "omega_star": m.omega_star, "V_mps": m.V, "beta_deg": rad2deg(m.beta), "Rs_m": m.Rs,
+                     "stable": m.stable})
+    return {"rows": rows, "caveat": TABLE1_CAVEAT, "altitude_m": altitude_m,
+            "all_modes": [m.to_json() for m in modes]}
+
+
+def table1_markdown(comparison):
+    """Markdown table of :func:`table1_comparison`."""
+    lines = ["| source | alpha (deg) | Omega* | V (m/s) | beta (deg) | R_s (m) |", "|---|---|---|---|---|---|"]
+    for r in comparison["rows"]:
+        lines.append(f"| {r['source']} | {r['alpha_deg']:.1f} | {r['omega_star']:.3f} | {r['V_mps']:.1f} | "
+                     f"{r['beta_deg']:.2f} | {r['Rs_m']:.2f} |")
+    lines += ["", f"de = dr = -25 deg, da = 0, altitude {comparison['altitude_m']:.0f} m. "
+              + comparison["caveat"], ""]
+    return "\n".join(lines)

@@ -1,0 +1,110 @@
+"""Continuation of the spin trim in the rudder, and the spin-mode atlas (process pool vs Dask).
+
+SYNTHETIC tables: checks are agreement between methods and bifurcation physics, not numbers.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from spin_ocp.spin.continuation import continue_spin
+from spin_ocp.spin.modes import ModeFinder, find_spin_modes
+from spin_ocp.spin.trim import RESIDUAL_TOL, spin_trim
+from spin_ocp.units import ft2m
+
+ALT = ft2m(10000.0)
+U = np.array([math.radians(-25), math.radians(-25), 0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def finder(model):
+    return ModeFinder(model)
+
+
+@pytest.fixture(scope="module")
+def flat_branch(model, finder):
+    modes = find_spin_modes(model, U, ALT, finder=finder)
+    m = min(modes, key=lambda m: abs(math.degrees(m.alpha) - 49.6))
+    return continue_spin(model, U, ALT, m.z, "dr", 0.0, finder=finder)
+
+
+def test_branch_points_are_trims_and_match_pointwise_trims(model, finder, flat_branch):
+    br = flat_branch
+    assert len(br.mu) > 5
+    assert np.all(br.residual_norm <= RESIDUAL_TOL)
+    for i in np.linspace(0, len(br.mu) - 1, 6).astype(int):
+        u = U.copy()
+        u[1] = br.mu[i]
+        guess = br.z[i] * np.array([1.02, 1.0, 1.0, 1.02, 1.0, 1.0]) + np.array([0, 0.01, 0.005, 0, 0.01, 0.005])
+        mode = spin_trim(model, u, ALT, guess, trimmer=finder.trimmer)
+        assert np.allclose(mode.z, br.z[i], atol=1e-7), f"point {i}: pointwise trim left the branch"
+
+
+def test_turning_point_is_a_fold(model, finder, flat_branch):
+    """At a turning point d(dr)/ds changes sign and det(F_z) changes sign (a simple fold)."""
+    br = flat_branch
+    assert br.turning_points, "the flat-spin branch should turn back before dr = 0 (no flat spin at neutral rudder)"
+    j = br.turning_points[0]["index"]
+    dets = []
+    for i in (max(j - 2, 0), min(j + 2, len(br.mu) - 1)):
+        u = U.copy()
+        u[1] = br.mu[i]
+        _, Jz, _ = finder.trimmer.jacobian(br.z[i], u, ALT)
+        dets.append(np.linalg.det(np.asarray(Jz, float)))
+    assert dets[0] * dets[1] < 0
+    # the turning point is where the control is extreme along the branch
+    assert abs(br.mu[j] - br.mu.max()) < math.radians(0.5)
+    # and a real eigenvalue of the full dynamics crosses zero there: a fold/branch marker nearby
+    folds = [b for b in br.bifurcations if b["type"] == "fold/branch"]
+    assert folds and abs(folds[0]["dr_deg"] - br.turning_points[0]["dr_deg"]) < 0.5
+
+
+def test_stability_markers_are_consistent(flat_branch):
+    br = flat_branch
+    for b in br.bifurcations:
+        i = b["index"]
+        assert br.stable[i - 1] != br.stable[i] or b["type"] in ("Hopf", "fold/branch")
+        if b["type"] == "Hopf":
+            ev = np.concatenate([br.eigenvalues[i - 1], br.eigenvalues[i]])
+            crossing = ev[np.argsort(-ev.real)[:2]]
+            assert np.all(np.abs(crossing.imag) > 1e-6)  # a complex pair is the one near the axis
+    # stable flags agree with the eigenvalues
+    assert np.all(br.stable == (br.max_real < 0))
+
+
+def test_cli_continuation(tmp_path):
+    import json
+
+    from spin_ocp.cli import main
+
+    out = tmp_path / "c"
+    assert main(["continuation", "--aircraft", "wamira_like", "--de", "-25", "--da", "0", "--param", "dr",
+                 "--from", "-25", "--to", "-22", "--altitude-ft", "10000", "--out", str(out)]) == 0
+    d = json.loads((out / "continuation.json").read_text())
+    assert d["branches"] and all(max(b["residual_norm"]) <= RESIDUAL_TOL for b in d["branches"])
+    assert (out / "continuation.png").stat().st_size > 0
+
+
+def test_atlas_dask_matches_process_pool():
+    """Two cells, on a local Dask cluster and on the default process pool: identical modes."""
+    from dask.distributed import Client, LocalCluster
+
+    from spin_ocp.spin.atlas import spin_atlas
+
+    lines = []
+    ref = spin_atlas("wamira_like", [-25.0], [-25.0, 0.0], 0.0, ALT, workers=2, progress=lines.append)
+    assert len(lines) == 2
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            dask = spin_atlas("wamira_like", [-25.0], [-25.0, 0.0], 0.0, ALT, executor=client.get_executor(),
+                              progress=None)
+    assert len(ref.cells) == len(dask.cells) == 2
+    for a, b in zip(ref.cells, dask.cells):
+        assert (a["de_deg"], a["dr_deg"]) == (b["de_deg"], b["dr_deg"])
+        assert len(a["modes"]) == len(b["modes"])
+        for ma, mb in zip(a["modes"], b["modes"]):
+            assert ma["alpha_deg"] == pytest.approx(mb["alpha_deg"], abs=1e-9)
+            assert ma["stable"] == mb["stable"]
+    n, ns, alpha = ref.grids()
+    assert n[0, 0] >= 1  # full pro-spin rudder spins
