@@ -53,9 +53,6 @@ def test_manoeuvre_physics(run):
     assert 120.0 < s["peak_speed_kt"] < 280.0
 
 
-@pytest.mark.xfail(strict=False, reason="synthetic tables under recalibration: as of this writing the "
-                   "model enters a steep spiral (alpha ~17 deg, Omega* ~0.07, 4.3 s/turn, ~100 m/s) "
-                   "instead of the report's 48 deg spin")
 def test_developed_spin_like_the_report(run):
     """Bands around the report's run (alpha 48 deg, Omega* 0.36, 2.3 s/turn, ~9000 ft lost, 225 kt)."""
     _, s = run

@@ -83,7 +83,7 @@ class TranscriptionOptions:
     hessian: str = "exact"
     max_iter: int = 500
     tol: float = 1e-6
-    fixed_point_tol: float = 1e-6  #: tolerance of the alpha-dot loop inside the NLP's model
+    fixed_point_tol: float = 1e-2  #: contraction-bound tolerance of the alpha-dot loop in the NLP (2 iterations)
     print_level: int = 0
     threads: int = 2
 

@@ -31,6 +31,7 @@ from . import baselines as bl
 from .transcription import NC, NX, SLACK_NAMES, build_nlp, nlp_model
 
 RHO_SOFT = 100.0  #: L1 penalty of the terminal slacks in stage 1 (scaled objective units)
+HARD_SKIP_TOL = 1e-7  #: stage-1 slacks below this: stage 2 is not needed
 SLACK_TOL = 1e-4  #: slack (rad, rad/s, (m/s)/10) above which a terminal condition counts as unmet
 STATE_GROUPS = {"V_mps": [IX["V"]], "angles_deg": [IX["alpha"], IX["beta"]],
                 "rates_radps": [IX["p"], IX["q"], IX["r"]], "altitude_m": [IX["altitude"]]}
@@ -206,19 +207,28 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     unmet = [(SLACK_NAMES[i], float(v)) for i, v in enumerate(s1["s"]) if v > SLACK_TOL]
     if unmet or status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
         _raise_infeasible(nlp, problem, w_last, s1, status, unmet, stages)
-    # stage 2: hard terminal conditions (slacks fixed to 0)
-    ubw = nlp.ubw.copy()
-    ubw[nlp.idx_s] = 0.0
-    w1 = w_last.copy()
-    w1[nlp.idx_s] = 0.0
-    sol, status, it, dt = _run(nlp, w1, nlp.lbw, ubw, RHO_SOFT, sol["lam_x"], sol["lam_g"])
-    s2 = nlp.unpack(sol["x"])
-    stages.append(Stage("hard terminal", status, it, dt, float(sol["f"]), 0.0))
-    say(f"stage 2 hard terminal: {status}, {it} iterations, {dt:.1f} s, T {s2['T']:.2f} s, "
-        f"altitude lost {spin.x[12] - s2['z']:.1f} m")
-    w_last = np.asarray(sol["x"], float).ravel()
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-        _raise_infeasible(nlp, problem, w_last, s2, status, [], stages)
+    # stage 2: hard terminal conditions (slacks fixed to 0). The L1 penalty is exact, so when
+    # stage 1 already met every terminal condition (slacks below HARD_SKIP_TOL) it *is* the
+    # hard solution and stage 2 is skipped.
+    if float(np.max(s1["s"])) <= HARD_SKIP_TOL:
+        s2 = dict(s1)
+        s2["s"] = np.zeros_like(s1["s"])
+        stages.append(Stage("hard terminal (skipped: stage 1 slacks already 0)", status, 0, 0.0,
+                            float(sol["f"]), 0.0))
+        say("stage 2 hard terminal: skipped, stage 1 met every terminal condition exactly")
+    else:
+        ubw = nlp.ubw.copy()
+        ubw[nlp.idx_s] = 0.0
+        w1 = w_last.copy()
+        w1[nlp.idx_s] = 0.0
+        sol, status, it, dt = _run(nlp, w1, nlp.lbw, ubw, RHO_SOFT, sol["lam_x"], sol["lam_g"])
+        s2 = nlp.unpack(sol["x"])
+        stages.append(Stage("hard terminal", status, it, dt, float(sol["f"]), 0.0))
+        say(f"stage 2 hard terminal: {status}, {it} iterations, {dt:.1f} s, T {s2['T']:.2f} s, "
+            f"altitude lost {spin.x[12] - s2['z']:.1f} m")
+        w_last = np.asarray(sol["x"], float).ravel()
+        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            _raise_infeasible(nlp, problem, w_last, s2, status, [], stages)
     t = np.linspace(0.0, s2["T"], nlp.N + 1)
     Y = np.array([np.asarray(full.outputs(xk, ck), float).ravel() for xk, ck in zip(s2["X"], s2["C"])])
     res = RecoveryResult(problem, t, s2["X"], s2["C"], s2["R"], s2["T"], Y, spin, tuple(stages), status,

@@ -84,9 +84,9 @@ class StripParameters:
     cn_sep_eps: float = 0.10           # rounding of the plateau curve near sin a = 0
     suction_eff: float = 0.50          # attached LE suction fraction (lumps induced drag) TUNED
     cd0_section: float = 0.012         # section friction drag (chordwise)
-    ct_sep_amp: float = 0.357          # residual forward chord force, separated; TUNED: spin alpha
-    ct_sep_alpha_rad: float = 49.0 * _DEG      # local angle where it collapses
-    ct_sep_width_rad: float = 3.0 * _DEG       # width of the collapse
+    ct_sep_amp: float = 0.350          # residual forward chord force, separated; TUNED: spin alpha
+    ct_sep_alpha_rad: float = 52.5 * _DEG      # local angle where it collapses; TUNED (49 deg, v1)
+    ct_sep_width_rad: float = 6.0 * _DEG       # width of the collapse (3 deg v1: too sharp for the 10 deg table grid)
 
     # --- tailplane --------------------------------------------------------------------
     n_tail_strips: int = 6             # per semispan
@@ -126,13 +126,13 @@ class StripParameters:
     fuse_x_tail_m: float = -7.0
     fuse_max_width_m: float = 1.10
     fuse_max_height_m: float = 1.45
-    fuse_cd_lateral: float = 0.60      # cross-flow drag, flow along y (sees the height)
+    fuse_cd_lateral: float = 0.40      # cross-flow drag, flow along y (sees the height); TUNED (0.60 v1): yaw damping
     fuse_cd_vertical: float = 0.80     # cross-flow drag, flow along z (sees the width) TUNED
     fuse_cd0: float = 0.022            # axial parasite drag of fuselage, canopy, gear, etc. (on S)
 
     # --- asymmetry (propeller / rigging), added as constants --------------------------
     asym_Cy: float = 0.0
-    asym_Cl: float = -0.0057           # TUNED: glide aileron -1.9 deg
+    asym_Cl: float = -0.0055           # TUNED: glide aileron -1.9 deg
     asym_Cn: float = -0.0019           # TUNED: glide rudder +1.8 deg
 
     @property
