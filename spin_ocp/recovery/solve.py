@@ -134,7 +134,15 @@ def guess_from_baseline(nlp, base, problem):
     if tr.t[-1] < T:  # hold the last state (only when T was clipped upwards)
         T = float(tr.t[-1])
     _, X, C, R = _resample(tr.t, tr.x, base.knots_t, base.knots_u, T, nlp.N)
-    C = np.clip(C, nlp.lbw[nlp.N * 0 + NX:NX + NC] * 0 + C.min(0), None)  # no-op placeholder keeps shapes
+    return X, C, R, T
+
+
+def guess_spin_held(model, nlp, spin, problem):
+    """Fallback guess when no baseline recovers: the spin simulated with its controls held."""
+    T = float(np.clip(10.0, problem.T_min_s, problem.T_max_s))
+    kt, ku = np.array([0.0, T]), np.vstack([spin.u, spin.u])
+    tr = bl.simulate_piecewise_linear(model, spin.x, kt, ku, T, T / nlp.N, "spin held")
+    _, X, C, R = _resample(tr.t, tr.x, kt, ku, T, nlp.N)
     return X, C, R, T
 
 
@@ -175,17 +183,28 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     spin = bl.initial_spin_state(full, problem.initial)
     say(f"recovery: spin alpha {spin.x[1] / DEG:.1f} deg, V {spin.x[0]:.1f} m/s, Omega* "
         f"{spin.outputs.get('omega_star', float('nan')):.3f}, altitude {spin.x[12]:.0f} m ({spin.source})")
-    std = bl.standard_recovery(full, problem, spin)
-    bases = {"standard": std}
+    bases = {}
+    try:
+        std = bl.standard_recovery(full, problem, spin)
+        bases["standard"] = std
+    except SpinOcpError as exc:  # e.g. rate limits so slow that the standard recovery never ends
+        std = None
+        say(f"baseline standard: unavailable ({exc}); initial guess = the spin held")
     if with_baselines:
-        bases["report"] = bl.report_recovery(full, problem, spin)
+        try:
+            bases["report"] = bl.report_recovery(full, problem, spin)
+        except SpinOcpError as exc:
+            say(f"baseline report: unavailable ({exc})")
     for n, b in bases.items():
         say(f"baseline {n}: altitude lost {b.altitude_lost_m:.1f} m, level after {b.time_to_level_s:.2f} s")
     t_build = time.perf_counter()
     nlp = build_nlp(problem, spin.x, spin.u, nlp_model(problem))
     say(f"NLP built: N = {nlp.N}, {nlp.n_w} variables, {len(nlp.lbg)} constraints, Hessian {nlp.hessian} "
         f"({time.perf_counter() - t_build:.2f} s)")
-    X, C, R, T = guess_from_baseline(nlp, std, problem)
+    if std is not None:
+        X, C, R, T = guess_from_baseline(nlp, std, problem)
+    else:
+        X, C, R, T = guess_spin_held(full, nlp, spin, problem)
     lim = problem.control_limits()
     lo = np.array([lim["de"][0], lim["dr"][0], lim["da"][0], -np.inf])
     hi = np.array([lim["de"][1], lim["dr"][1], lim["da"][1], np.inf])
