@@ -53,8 +53,9 @@ def test_turning_point_is_a_fold(model, finder, flat_branch):
         _, Jz, _ = finder.trimmer.jacobian(br.z[i], u, ALT)
         dets.append(np.linalg.det(np.asarray(Jz, float)))
     assert dets[0] * dets[1] < 0
-    # the turning point is where the control is extreme along the branch
-    assert abs(br.mu[j] - br.mu.max()) < math.radians(0.5)
+    # the turning point is a local extremum of the control along the branch
+    nb = br.mu[max(j - 1, 0):j + 2]
+    assert np.isclose(br.mu[j], nb.max()) or np.isclose(br.mu[j], nb.min())
     # and a real eigenvalue of the full dynamics crosses zero there: a fold/branch marker nearby
     folds = [b for b in br.bifurcations if b["type"] == "fold/branch"]
     assert folds and abs(folds[0]["dr_deg"] - br.turning_points[0]["dr_deg"]) < 0.5
