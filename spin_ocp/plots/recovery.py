@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 
 from ..dynamics import IX, IY
 from ..units import DEG, FT

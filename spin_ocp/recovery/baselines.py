@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -187,8 +186,11 @@ def _finish(name, sim, kt, ku, stop_rate, gamma_min, description):
         raise SpinOcpError(f"baseline '{name}' did not reach level flight (gamma >= {gamma_min / DEG:.3g} deg) "
                            f"within {sim.t[-1]:.3g} s; lengthen [baselines] t_max_s or change its controls")
     h = np.interp(t_lvl, sim.t, sim.x[:, 12])
-    stopped = np.nonzero(rates < stop_rate)[0]
-    t_stop = float(sim.t[stopped[0]]) if stopped.size else float("nan")
+    # same definition as the optimum's: the yaw rate stays below stop_rate from then on (to level)
+    upto = sim.t <= t_lvl
+    above = np.nonzero(rates[upto] >= stop_rate)[0]
+    t_stop = 0.0 if above.size == 0 else (float(sim.t[above[-1] + 1]) if above[-1] + 1 < upto.sum()
+                                          else float("nan"))
     return Baseline(name, sim, np.asarray(kt), np.asarray(ku), float(sim.x[0, 12] - h), t_lvl, t_stop, description)
 
 

@@ -221,7 +221,7 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     s1 = nlp.unpack(sol["x"])
     stages.append(Stage("soft terminal (L1 slacks)", status, it, dt, float(sol["f"]), float(np.max(s1["s"]))))
     say(f"stage 1 soft terminal: {status}, {it} iterations, {dt:.1f} s, T {s1['T']:.2f} s, "
-        f"altitude lost {spin.x[12] - s1['z']:.1f} m, max slack {np.max(s1['s']):.2e}")
+        f"altitude lost {spin.x[12] - s1['X'][:, IX['altitude']].min():.1f} m, max slack {np.max(s1['s']):.2e}")
     w_last = np.asarray(sol["x"], float).ravel()
     unmet = [(SLACK_NAMES[i], float(v)) for i, v in enumerate(s1["s"]) if v > SLACK_TOL]
     if unmet or status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
@@ -244,7 +244,7 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
         s2 = nlp.unpack(sol["x"])
         stages.append(Stage("hard terminal", status, it, dt, float(sol["f"]), 0.0))
         say(f"stage 2 hard terminal: {status}, {it} iterations, {dt:.1f} s, T {s2['T']:.2f} s, "
-            f"altitude lost {spin.x[12] - s2['z']:.1f} m")
+            f"altitude lost {spin.x[12] - s2['X'][:, IX['altitude']].min():.1f} m")
         w_last = np.asarray(sol["x"], float).ravel()
         if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
             _raise_infeasible(nlp, problem, w_last, s2, status, [], stages)
@@ -265,6 +265,9 @@ def _raise_infeasible(nlp, problem, w, sol, status, unmet, stages):
     viol = nlp.violations(w)
     bounds = _controls_on_limits(nlp, sol, problem)
     parts = []
+    if status in ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded"):
+        parts.append(f"Ipopt stopped at its limit (max_iter = {problem.options.max_iter}) before converging, "
+                     "so this may also be slow convergence: raise [transcription] max_iter or N")
     if unmet:
         parts.append("terminal conditions not met at the best compromise: " +
                      ", ".join(f"{n} (violated by {v:.3g})" for n, v in unmet))

@@ -219,6 +219,8 @@ def build_nlp(problem, x0, u0, model=None) -> MultipleShootingNLP:
     lbw = np.concatenate([lb_body.ravel(), x_lo, c_lo, [problem.T_min_s, -np.inf], np.zeros(len(SLACK_NAMES))])
     ubw = np.concatenate([ub_body.ravel(), x_hi, c_hi, [problem.T_max_s, np.inf],
                           np.full(len(SLACK_NAMES), np.inf)])
+    if problem.objective != "min_altitude_loss":  # z is unused: pin it (no free direction for Ipopt)
+        lbw[idx_z] = ubw[idx_z] = float(x0[IX["altitude"]])
     hess = "limited-memory" if opt.integrator == "cvodes" else opt.hessian
     ipopt = {"max_iter": opt.max_iter, "tol": opt.tol, "print_level": opt.print_level, "sb": "yes",
              "hessian_approximation": hess, "mu_strategy": "adaptive", "constr_viol_tol": 1e-7,

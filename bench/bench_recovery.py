@@ -1,0 +1,84 @@
+"""Benchmark of the optimal spin recovery: median Ipopt solve time for N = 40 and N = 100.
+
+    python bench/bench_recovery.py [--runs 3] [--N 40 100] [--limited-memory]
+
+Each run builds the NLP and solves the shipped problem file (Table-1 spin, 10 000 ft) from the
+standard-recovery guess (baselines and re-simulation excluded from the timing). Writes
+``bench/results/recovery.json`` with the machine named. Never run as a timed test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def machine() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import casadi
+
+    return {"node": platform.node(), "cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "casadi": casadi.__version__, "system": platform.platform(),
+            "load_average_1min_at_start": os.getloadavg()[0] if hasattr(os, "getloadavg") else None}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--N", type=int, nargs="+", default=[40, 100])
+    ap.add_argument("--limited-memory", action="store_true", help="also one limited-memory run at the first N")
+    ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "recovery.json"))
+    args = ap.parse_args(argv)
+
+    from spin_ocp.dynamics import SpinModel
+    from spin_ocp.recovery import load_recovery_problem
+    from spin_ocp.recovery.solve import solve_recovery
+    from spin_ocp.results import write_json
+
+    base = load_recovery_problem(ROOT / "problems" / "recovery_min_altitude.toml")
+    model = SpinModel(base.aircraft)
+    rows = []
+    configs = [(n, "exact") for n in args.N] + ([(args.N[0], "limited-memory")] if args.limited_memory else [])
+    for N, hess in configs:
+        runs = args.runs if hess == "exact" else 1
+        times, iters, lost = [], [], []
+        for _ in range(runs):
+            pr = base.with_options(N=N, hessian=hess, max_iter=3000)
+            t0 = time.perf_counter()
+            res = solve_recovery(pr, model=model, progress=None, resimulate=False, with_baselines=False)
+            wall = time.perf_counter() - t0
+            times.append(res.solve_time_s)
+            iters.append(res.iterations)
+            lost.append(res.altitude_lost_m)
+            print(f"N={N} {hess}: {res.iterations} iterations, Ipopt {res.solve_time_s:.2f} s "
+                  f"(wall incl. spin trim, guess, NLP build {wall:.2f} s), altitude lost {res.altitude_lost_m:.1f} m",
+                  flush=True)
+        med = statistics.median(times)
+        rows.append({"N": N, "hessian": hess, "runs": runs, "median_solve_time_s": med,
+                     "solve_times_s": times, "iterations": iters,
+                     "median_time_per_iteration_s": statistics.median(t / max(i, 1) for t, i in zip(times, iters)),
+                     "altitude_lost_m": lost})
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(out, {"benchmark": "optimal spin recovery, direct multiple shooting (RK4, 2 substeps)",
+                     "problem": "problems/recovery_min_altitude.toml (Table-1 spin, SYNTHETIC tables)",
+                     "machine": machine(), "results": rows,
+                     "note": "Ipopt wall time of the homotopy stages; the machine is shared, see load average"})
+    print(out)
+
+
+if __name__ == "__main__":
+    main()

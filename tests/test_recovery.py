@@ -1,0 +1,154 @@
+"""Optimal spin recovery (issue 5): physics and agreement checks, not frozen numbers.
+
+The aerodynamic tables are SYNTHETIC and being recalibrated, so the tests compare the optimum
+with baselines simulated on the same model from the same spin, and the optimiser's trajectory
+with an adaptive re-simulation of its own controls. CI budget: the solves use N = 40 (Table-1
+spin), N = 20 (three further spins in one test, the command line, and the infeasible case,
+capped at 150 Ipopt iterations) instead of the file's N = 100 (coarser grids, N <= 12, need many
+more Ipopt iterations); about 100 s in total on two cores.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spin_ocp.errors import ProblemFileError, SpinOcpError
+from spin_ocp.units import DEG, FT
+
+PROBLEM_FILE = str(Path(__file__).resolve().parent.parent / "problems" / "recovery_min_altitude.toml")
+#: re-simulation (adaptive CVODES, full model) vs optimiser nodes, N = 40, RK4 with 2 substeps
+MISMATCH_BOUND = {"max_V_mps": 0.05, "max_angles_deg": 0.1, "max_rates_radps": 0.01, "max_altitude_m": 0.5,
+                  "max_attitude_deg": 0.2}
+TERMINAL_TOL = {"alpha_deg": 0.1, "rate_radps": 0.005, "gamma_deg": 0.1}  #: on the re-simulated end state
+
+
+@pytest.fixture(scope="module")
+def problem(aircraft):
+    from spin_ocp.recovery import load_recovery_problem
+
+    return load_recovery_problem(PROBLEM_FILE, aircraft=aircraft).with_options(N=40)
+
+
+@pytest.fixture(scope="module")
+def result(problem, model):
+    from spin_ocp.recovery import solve_recovery
+
+    return solve_recovery(problem, model=model, progress=None)
+
+
+def test_problem_file_reads_and_rejects_unknown_keys(tmp_path, aircraft):
+    from spin_ocp.recovery import load_recovery_problem
+
+    p = load_recovery_problem(PROBLEM_FILE, aircraft=aircraft)
+    assert p.objective == "min_altitude_loss" and p.options.N == 100 and p.options.integrator == "rk4"
+    assert p.initial.altitude_m == pytest.approx(10000 * FT)
+    assert p.initial.de == pytest.approx(-25 * DEG) and p.initial.dr == pytest.approx(-25 * DEG)
+    assert p.terminal.alpha_max == pytest.approx(15 * DEG)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(Path(PROBLEM_FILE).read_text().replace("[terminal]", "[terminal]\nalpha_maxx_deg = 3"))
+    with pytest.raises(ProblemFileError, match="alpha_maxx_deg"):
+        load_recovery_problem(bad, aircraft=aircraft)
+    bad.write_text('objective = "fastest"\n')
+    with pytest.raises(ProblemFileError, match="objective"):
+        load_recovery_problem(bad, aircraft=aircraft)
+
+
+@pytest.mark.parametrize("path", sorted(Path(PROBLEM_FILE).parent.glob("recovery_*.toml")), ids=lambda p: p.name)
+def test_every_recovery_problem_file_loads(path, aircraft):
+    from spin_ocp.recovery import load_recovery_problem
+
+    p = load_recovery_problem(path, aircraft=aircraft)
+    assert p.name == path.stem and p.objective in ("min_altitude_loss", "min_time")
+
+
+def test_optimum_beats_both_baselines(result):
+    s = result.summary()
+    assert s["ipopt_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert s["altitude_lost_m"] < s["baseline_standard_altitude_lost_m"]
+    assert s["altitude_lost_m"] < s["baseline_report_altitude_lost_m"]
+    # the re-simulated optimum, not only the optimiser's nodes, beats them too
+    assert s["resimulation_mismatch"]["resim_altitude_lost_m"] < s["baseline_standard_altitude_lost_m"]
+    # a real recovery: rotation stops, and the spin's descent is arrested within the envelope
+    assert 0 < s["time_to_stop_rotation_s"] < s["time_to_level_s"]
+    n_min, n_max, vmax = result.problem.envelope()
+    assert n_min - 1e-3 <= s["min_nz"] and s["peak_nz"] <= n_max + 1e-3
+    assert s["peak_speed_mps"] <= vmax + 1e-6
+
+
+def test_resimulation_matches_optimiser(result):
+    mm = result.mismatch
+    for k, bound in MISMATCH_BOUND.items():
+        assert mm[k] < bound, (k, mm[k], bound)
+
+
+def test_terminal_conditions_met_by_resimulation(result):
+    tc, mm = result.problem.terminal, result.mismatch
+    assert mm["resim_final_alpha_deg"] <= tc.alpha_max / DEG + TERMINAL_TOL["alpha_deg"]
+    assert np.all(np.abs(mm["resim_final_rates_radps"]) <= tc.rate_tol + TERMINAL_TOL["rate_radps"])
+    assert mm["resim_final_gamma_deg"] >= tc.gamma_min / DEG - TERMINAL_TOL["gamma_deg"]
+
+
+def test_controls_within_limits_and_rate_limits(result):
+    pr = result.problem
+    lim, rl = pr.control_limits(), pr.control_rate_limits()
+    h = result.T / (len(result.t) - 1)
+    for j, n in enumerate(("de", "dr", "da")):
+        u = result.u[:, j]
+        assert lim[n][0] - 1e-6 <= u.min() and u.max() <= lim[n][1] + 1e-6, n
+        assert np.all(np.abs(np.diff(u)) / h <= rl[n] * (1 + 1e-6) + 1e-9), n
+        assert np.all(np.abs(result.rates[:, j]) <= rl[n] * (1 + 1e-6)), n
+    assert np.allclose(result.u[:, 3], pr.initial.thrust_N)  # thrust fixed by default
+    # the controls start at the spin's (continuity of the control states)
+    assert np.allclose(result.u[0], result.spin.u)
+
+
+def test_infeasible_rate_limit_is_reported(aircraft, model):
+    from spin_ocp.recovery import RecoveryProblem, solve_recovery
+    from spin_ocp.recovery.solve import RecoveryInfeasibleError
+
+    slow = {n: 0.1 * DEG for n in ("de", "dr", "da")}  # 0.1 deg/s: the surfaces barely move in 5 s
+    pr = RecoveryProblem(aircraft, rate_limits=slow, T_max_s=5.0).with_options(N=20, max_iter=150)
+    with pytest.raises(RecoveryInfeasibleError) as info:
+        solve_recovery(pr, model=model, progress=None, with_baselines=False)
+    msg = str(info.value)
+    assert isinstance(info.value, SpinOcpError)
+    assert "terminal" in msg and "rate limit" in msg and "T_max_s" in msg
+    assert info.value.violations
+
+
+@pytest.mark.slow
+def test_converges_for_three_more_spins(aircraft, model):
+    """6 000 ft, 14 000 ft and a spin with aileron (da = +10 deg), N = 20 for CI time."""
+    from spin_ocp.recovery import InitialSpin, RecoveryProblem, solve_recovery
+
+    cases = [InitialSpin(altitude_m=6000 * FT), InitialSpin(altitude_m=14000 * FT), InitialSpin(da=10 * DEG)]
+    lost = []
+    for init in cases:
+        pr = RecoveryProblem(aircraft, initial=init).with_options(N=20)
+        res = solve_recovery(pr, model=model, progress=None, with_baselines=False)
+        assert res.ipopt_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        assert res.altitude_lost_m < res.baselines["standard"].altitude_lost_m
+        assert res.mismatch["max_altitude_m"] < 2.0
+        assert abs(res.x[-1, 3:6]).max() <= pr.terminal.rate_tol + 1e-6
+        lost.append(res.altitude_lost_m)
+    # thinner air at 14 000 ft: the same recovery needs more height than at 6 000 ft
+    assert lost[1] > lost[0]
+
+
+def test_cli_writes_outputs(tmp_path, monkeypatch):
+    """The command on the shipped problem file (N = 20 to keep CI short); outputs and --force."""
+    from spin_ocp.cli import main
+
+    out = tmp_path / "rec"
+    assert main(["recover", PROBLEM_FILE, "--out", str(out), "--N", "20"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("altitude_lost_m", "baseline_standard_altitude_lost_m", "baseline_report_altitude_lost_m",
+                "time_to_stop_rotation_s", "time_to_level_s", "peak_nz", "peak_speed_mps", "peak_speed_kt",
+                "ipopt_status", "iterations", "solve_time_s", "resimulation_mismatch", "initial_spin"):
+        assert key in s, key
+    header = (out / "controls.csv").read_text().splitlines()[0]
+    assert header == "time_s,de_deg,dr_deg,da_deg,thrust_N"
+    assert (out / "trajectory.csv").exists() and (out / "recovery_controls_states.png").stat().st_size > 1000
+    assert main(["recover", PROBLEM_FILE, "--out", str(out), "--N", "20"]) == 2  # refuses without --force
