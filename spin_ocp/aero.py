@@ -68,6 +68,16 @@ class TableAero:
         """Only (Cx, Cz) of :meth:`rotary` (cheaper; for the alpha-dot iteration), 2x1."""
         return self.base_xz(de, dr, beta, alpha, omega_star) + self.aileron_xz(da, alpha, omega_star)
 
+    def rotary_xz_in_omega(self, de, dr, da, beta, alpha):
+        """(Cx, Cz) of :meth:`rotary` as a function of Omega* alone, the other inputs fixed.
+
+        Exactly equal to :meth:`rotary_xz`, but the costly multi-dimensional part is evaluated
+        once; each call of the returned ``g(omega_star)`` is a cheap 1-D B-spline.
+        """
+        g_base = self.base_xz.along_last_axis(de, dr, beta, alpha)
+        g_ail = self.aileron_xz.along_last_axis(da, alpha)
+        return lambda omega_star: g_base(omega_star) + g_ail(omega_star)
+
     def damping(self, alpha, omega_star):
         """Damping matrix, 3x3: rows Cl, Cm, Cn; columns p0 b/2V, q0 cbar/2V, r0 b/2V."""
         d = self.damping_table(alpha, omega_star)

@@ -128,9 +128,14 @@ class SpinModel:
             Omega = proj - alpha_dot_override * sb
             alpha_dot_est = alpha_dot_override
         else:
+            if hasattr(aero, "rotary_xz_in_omega"):  # tables: contract all axes but Omega* once
+                cxz_of = aero.rotary_xz_in_omega(de, dr, da, be, al)
+            else:
+                def cxz_of(om):
+                    return aero.rotary_xz(de, dr, da, be, al, om)
             Omega = proj
             for _ in range(self.iterations):
-                alpha_dot_est = alpha_dot_of(aero.rotary_xz(de, dr, da, be, al, Omega * b / (2 * V)))
+                alpha_dot_est = alpha_dot_of(cxz_of(Omega * b / (2 * V)))
                 Omega = proj - alpha_dot_est * sb
         om_star = Omega * b / (2 * V)
         xw = ca.vertcat(ca_ * cb, sb, sa * cb)

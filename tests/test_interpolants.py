@@ -132,3 +132,15 @@ def test_beyond_the_padded_domain_inputs_are_held(aircraft):
     b = np.asarray(aero.base(0, 0, 0, hi + 1.0, 0.2)).ravel()
     assert np.allclose(a, b) and np.abs(a).max() > 0
     assert PADDING["alpha"][0][-1] > 0
+
+
+def test_along_last_axis_equals_the_full_table(aircraft):
+    """The separated form used by the alpha-dot loop is the same B-spline, not an approximation."""
+    aero = aircraft.aero
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        v = [rng.uniform(-25, 23) * DEG, rng.uniform(-25, 25) * DEG, rng.uniform(-18, 18) * DEG,
+             rng.uniform(-60, 60) * DEG, rng.uniform(-100, 200) * DEG, rng.uniform(-3, 3)]
+        full = np.asarray(aero.rotary_xz(*v)).ravel()
+        sliced = np.asarray(ca.evalf(aero.rotary_xz_in_omega(*v[:5])(v[5]))).ravel()
+        assert np.abs(full - sliced).max() < 1e-12

@@ -79,13 +79,34 @@ class TableInterpolant:
     domain: tuple
     degrees: tuple
     function: ca.Function
+    last_axis_coefficients: ca.Function  #: leading inputs -> B-spline coefficients along the last axis
+    last_axis_knots: tuple
+
+    def _clamp(self, x, axes):
+        lo = ca.DM([self.domain[i][0] for i in axes])
+        hi = ca.DM([self.domain[i][1] for i in axes])
+        return ca.fmin(ca.fmax(x, lo), hi)
 
     def __call__(self, *inputs):
         """Evaluate on CasADi MX (or numbers); returns an (n_outputs x 1) expression."""
-        x = ca.vertcat(*inputs)
-        lo = ca.DM([d[0] for d in self.domain])
-        hi = ca.DM([d[1] for d in self.domain])
-        return self.function(ca.fmin(ca.fmax(x, lo), hi))
+        return self.function(self._clamp(ca.vertcat(*inputs), range(len(self.axes))))
+
+    def along_last_axis(self, *leading):
+        """The table as a function of its last input alone, the others fixed at ``leading``.
+
+        A tensor-product B-spline separates: contracting the leading axes once gives the
+        coefficients of a 1-D B-spline in the last axis, exactly equal to the full table. Use it
+        where only the last input changes (the alpha-dot loop in Omega*): one costly evaluation,
+        then cheap 1-D ones. Returns ``g(last) -> (n_outputs x 1)``.
+        """
+        k = len(self.axes) - 1
+        coeffs = self.last_axis_coefficients(self._clamp(ca.vertcat(*leading), range(k)))
+        knots, degree, m = [list(self.last_axis_knots)], [self.degrees[-1]], len(self.outputs)
+
+        def g(last):
+            return ca.bspline(self._clamp(last, [k]), coeffs, knots, degree, m, {})
+
+        return g
 
     def numeric(self, *inputs):
         """Evaluate on numbers; returns a numpy array of the outputs."""
@@ -111,5 +132,13 @@ def build_interpolant(name, axes, breakpoints, values, outputs, pad=True):
     flat = np.moveaxis(coeffs, -1, 0).ravel(order="F")
     y = ca.bspline(x, ca.DM(flat), [list(k) for k in knots], list(degrees), m, {})
     fun = ca.Function(name, [x], [y], ["x"], ["c"])
+    # leading axes -> coefficients along the last axis (last-axis index, then output, fastest first)
+    n_last = coeffs.shape[-2]
+    lead = coeffs.reshape(*coeffs.shape[:-2], n_last * m)
+    xl = ca.MX.sym("x", len(axes) - 1)
+    yl = ca.bspline(xl, ca.DM(np.moveaxis(lead, -1, 0).ravel(order="F")), [list(k) for k in knots[:-1]],
+                    list(degrees[:-1]), n_last * m, {})
+    lead_fun = ca.Function(name + "_lead", [xl], [yl], ["x"], ["coefficients"])
     domain = tuple((float(b[0]), float(b[-1])) for b in bps)
-    return TableInterpolant(name, tuple(axes), tuple(outputs), data_bps, domain, degrees, fun)
+    return TableInterpolant(name, tuple(axes), tuple(outputs), data_bps, domain, degrees, fun,
+                            lead_fun, tuple(float(k) for k in knots[-1]))
