@@ -8,6 +8,7 @@ cached on that instance (never at import time, never shared between instances).
 
 from __future__ import annotations
 
+import os
 import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -18,8 +19,9 @@ import numpy as np
 from .errors import AircraftError, ControlLimitError
 from .units import DEG
 
-#: where the shipped aircraft live (the repository's tables/ folder)
-TABLES_DIR = Path(__file__).resolve().parent.parent / "tables"
+#: where the shipped aircraft live: the repository's tables/ folder (spin_ocp is installed from a
+#: clone, ``pip install -e .``); the environment variable SPIN_OCP_TABLES can point elsewhere
+TABLES_DIR = Path(os.environ.get("SPIN_OCP_TABLES", Path(__file__).resolve().parent.parent / "tables"))
 CONTROLS = ("de", "dr", "da")
 
 
@@ -154,8 +156,11 @@ def resolve_folder(name_or_path) -> Path:
     cand = TABLES_DIR / str(name_or_path)
     if (cand / "aircraft.toml").exists():
         return cand
-    known = sorted(d.name for d in TABLES_DIR.iterdir() if (d / "aircraft.toml").exists()) \
-        if TABLES_DIR.is_dir() else []
+    if not TABLES_DIR.is_dir():
+        raise AircraftError(f"unknown aircraft '{name_or_path}': the shipped aircraft folder {TABLES_DIR} does not "
+                            "exist (install spin_ocp from a clone with 'pip install -e .', or set "
+                            "SPIN_OCP_TABLES to a tables/ folder, or pass the path of a folder with aircraft.toml)")
+    known = sorted(d.name for d in TABLES_DIR.iterdir() if (d / "aircraft.toml").exists())
     raise AircraftError(f"unknown aircraft '{name_or_path}': no aircraft.toml there or in {TABLES_DIR}; "
                         f"shipped aircraft: {known}; or pass the path of a folder with aircraft.toml")
 

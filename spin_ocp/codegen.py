@@ -35,7 +35,6 @@ code-generated; otherwise it is left out with a logged note (see ``manifest.json
 from __future__ import annotations
 
 import json
-import logging
 import math
 import shutil
 import subprocess
@@ -44,7 +43,6 @@ from pathlib import Path
 from .errors import SpinOcpError
 from .results import output_dir
 
-log = logging.getLogger(__name__)
 
 GEN_BASENAME = "spin_ocp_model_gen"
 C_FILE = GEN_BASENAME + ".c"
@@ -105,20 +103,14 @@ def build_functions(aircraft, model=None):
     funs["spin_rk4"] = ca.Function("spin_rk4", [x, u, dt], [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
                                    ["x", "u", "dt"], ["x_next"])
     funs["spin_outputs"] = ca.Function("spin_outputs", [x, u], [model.outputs(x, u)], ["x", "u"], ["y"])
-    residual = residual_function(model)
-    if residual is not None:
-        funs["spin_residual"] = residual
+    funs["spin_residual"] = residual_function(model)
     return funs
 
 
 def residual_function(model):
-    """``spin_residual`` from :mod:`spin_ocp.spin.trim`, renamed for the C file, or None if absent."""
-    try:
-        from .spin.trim import spin_residual_function
-    except ImportError as exc:
-        log.warning("spin_residual left out of the C code: spin_ocp.spin.trim.spin_residual_function "
-                 "is not available (%s)", exc)
-        return None
+    """``spin_residual`` from :mod:`spin_ocp.spin.trim`, named ``spin_residual`` for the C file."""
+    from .spin.trim import spin_residual_function
+
     fun = spin_residual_function(model)
     if fun.name() != "spin_residual":
         # the C symbol is the Function's name; wrap so it is always spin_residual
@@ -166,16 +158,7 @@ def generate_c(aircraft, out_dir, force=False) -> dict:
     out = output_dir(out_dir, FILES + (LIBRARY,), force)
     funs = build_functions(aircraft)
     notes = []
-    if "spin_residual" not in funs:
-        notes.append("spin_residual not generated: spin_ocp.spin.trim.spin_residual_function not available")
     text = _generate(ca, out, funs, aircraft)
-    if "#error" in text and "spin_residual" in funs:
-        # e.g. a rootfinder('newton') inside the residual: CasADi writes '#error' for it
-        log.warning("spin_residual left out of the C code: it cannot be code-generated "
-                    "(use 'fast_newton' or unrolled Newton steps inside it)")
-        notes.append("spin_residual not generated: CasADi cannot code-generate it (#error)")
-        del funs["spin_residual"]
-        text = _generate(ca, out, funs, aircraft)
     if "#error" in text:
         raise CodegenError(f"{out / C_FILE} contains '#error': a function of the model cannot be "
                            "code-generated; look for rootfinder('newton') or external calls in it")

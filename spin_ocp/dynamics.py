@@ -25,7 +25,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .atmosphere import density
+from .atmosphere import RHO0_KGPM3, density
+from .errors import ConvergenceError
 from .frames import dcm_body_from_ned, euler_from_quaternion, quaternion_from_euler
 from .units import G0
 
@@ -46,23 +47,25 @@ QUAT_GAIN = 1.0  #: 1/s, drives |q| back to 1 (zero effect on the unit sphere)
 
 
 BETA_BOUND = math.radians(45.0)  #: |beta| up to which the iteration count guarantees the tolerance
-RHO_BOUND = 1.225  #: kg/m^3, densest air the bound allows (sea level ISA)
+RHO_BOUND = RHO0_KGPM3  #: kg/m^3, densest air the bound allows (sea-level ISA)
+SPLINE_MARGIN = 1.25  #: covers the B-spline's overshoot of dC_L/dOmega* between grid points
 
 
 def alpha_dot_gain_bound(aircraft, aero, beta_max=BETA_BOUND):
     """Bound on the alpha-dot loop gain, (rho S b / 4 m) max|dC_L/dOmega*| tan(beta_max).
 
-    The factor 1.25 covers the spline's overshoot between grid points.
+    ``max_lift_rate`` comes from grid differences; ``SPLINE_MARGIN`` covers the spline between them.
     """
     g, m = aircraft.geometry, aircraft.mass.mass_kg
-    return (RHO_BOUND * g.S_m2 * g.b_m / (4 * m) * 1.25 * aero.max_lift_rate
+    return (RHO_BOUND * g.S_m2 * g.b_m / (4 * m) * SPLINE_MARGIN * aero.max_lift_rate
             * math.tan(beta_max))
 
 
 def fixed_point_iterations(gain_bound, tol=1e-12):
     """Iterations n with gain_bound**n <= tol (the alpha-dot loop's error bound), at least 2."""
     if not 0.0 <= gain_bound < 1.0:
-        raise ValueError(f"alpha-dot fixed point does not contract (gain bound {gain_bound:.3g} >= 1)")
+        raise ConvergenceError(f"alpha-dot fixed point does not contract (gain bound {gain_bound:.3g} >= 1): "
+                               "check the tables' dC_L/dOmega* (max_lift_rate) and the aircraft's mass")
     if gain_bound == 0.0:
         return 2
     return max(2, math.ceil(math.log(tol) / math.log(gain_bound)))

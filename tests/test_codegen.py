@@ -142,10 +142,6 @@ def test_jacobians_match(aircraft, functions):
 def test_residual(aircraft, built, functions):
     out, _ = built
     py, ext = functions
-    try:
-        from spin_ocp.spin.trim import spin_residual_function  # noqa: F401
-    except ImportError:
-        pytest.skip("spin_ocp.spin.trim.spin_residual_function does not exist yet")
     manifest = json.loads((out / codegen.MANIFEST).read_text())
     assert "spin_residual" in manifest["functions"], manifest["notes"]
     rng = np.random.default_rng(10)

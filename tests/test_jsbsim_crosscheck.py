@@ -72,8 +72,9 @@ CASES = {
 
 
 def _jsbsim():
-    return pytest.importorskip("jsbsim", reason="jsbsim not importable: the JSBSim cross-check is skipped "
-                                                "(pip install jsbsim)")
+    import jsbsim  # a test dependency (pyproject [test]); a missing one must fail, not skip
+
+    return jsbsim
 
 
 def _jsbsim_density_fn(root):
