@@ -35,7 +35,13 @@ it is ``stall_alpha_deg``. The stall time is the first output point (resolution 
 at which alpha exceeds the stall angle, found by a first simulation that stops there; the
 manoeuvre is then simulated from t = 0 with the complete schedule (identical up to the stall).
 
-Errors: unknown keys or malformed values raise :class:`ProblemFileError`, deflections beyond
+The anti-spin rudder. The pro-spin rudder sign is that of the rudder set at the stall (or, with
+no rudder at the stall, of the first rudder event beyond ANTI_SPIN_MIN_DR); the anti-spin time is
+that of the first later event that moves the rudder beyond ANTI_SPIN_MIN_DR the other way. So a
+port spin (dr > 0 pro-spin) is handled like a starboard one.
+
+Errors: unknown keys or malformed values (including a trim altitude above the atmosphere model's
+11 000 m) raise :class:`ProblemFileError`, deflections beyond
 the aircraft's limits :class:`ControlLimitError`, an unknown aircraft :class:`AircraftError`.
 """
 
@@ -50,12 +56,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .atmosphere import check_altitude
 from .errors import ProblemFileError, SpinOcpError
 from .units import DEG, FT, KT
 
 STALL_DT_S = 0.01  #: output step of the simulation that locates the stall
 RECOVERY_RATE = 0.2  #: rad/s: the spin has stopped once |Omega| (rate about the flight path) ...
 RECOVERY_HOLD_S = 1.0  #: ... stays below RECOVERY_RATE for this long
+ANTI_SPIN_MIN_DR = 5 * DEG  #: rad: smallest rudder deflection counted as pro- or anti-spin
+ENTRY_AFTER_STALL_S = 5.0  #: s: the entry window ends this long after the stall
 TOP_KEYS = {"aircraft", "title", "description", "t_final_s", "dt_out_s", "rate_limits", "rtol", "trim",
             "stall", "events"}
 TRIM_KEYS = {"speed_kt", "altitude_ft", "thrust_N"}
@@ -156,6 +165,7 @@ def parse_manoeuvre(cfg: dict, where="problem") -> ManoeuvreProblem:
             raise _err(where + " [trim]", f"missing key '{key}'")
     speed = _number(trim, "speed_kt", where + " [trim]", positive=True) * KT
     altitude = _number(trim, "altitude_ft", where + " [trim]") * FT
+    check_altitude(altitude, where + " [trim] altitude_ft", ProblemFileError)
     thrust = _number(trim, "thrust_N", where + " [trim]", nonneg=True) if "thrust_N" in trim else 0.0
     stall = cfg.get("stall", {})
     if not isinstance(stall, dict):
@@ -234,7 +244,8 @@ def stall_alpha_clmax(model, de, dr, da, lo=0.0, hi=60 * DEG, step=0.05 * DEG):
     return float(alphas[k]), float(CL[k])
 
 
-def _resolve(controls, u_now, trim_u):
+def _resolve(controls, trim_u):
+    """Event controls with "trim" replaced by the trim value (rad / N)."""
     from .dynamics import IU
 
     out = {}
@@ -258,15 +269,15 @@ def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
     check_event_limits(problem, ac)
     model = SpinModel(ac)
     trim = rectilinear_trim(model, problem.speed, problem.altitude, problem.thrust)
-    timed = [(e.t, _resolve(e.controls, None, trim.u), e.label) for e in problem.events if e.t is not None]
+    timed = [(e.t, _resolve(e.controls, trim.u), e.label) for e in problem.events if e.t is not None]
     stall_ev = [e for e in problem.events if e.at == "stall"]
     event_times = {"trim": 0.0}
     stall_info = {"definition": problem.stall_definition}
-    # validate the timed part of the schedule at once (limits, rates)
-    ControlSchedule.from_events(ac, trim.u, [(t, c) for t, c, _ in timed], problem.rate_limits)
+    t_first = min((t for t, _, _ in timed), default=None)  # first timed event (the entry input)
+    # the timed part of the schedule: validated at once (limits, rates), and flown up to the stall
+    sched0 = ControlSchedule.from_events(ac, trim.u, [(t, c) for t, c, _ in timed], problem.rate_limits)
     t_stall = None
     if stall_ev:
-        sched0 = ControlSchedule.from_events(ac, trim.u, [(t, c) for t, c, _ in timed], problem.rate_limits)
         if problem.stall_definition == "alpha":
             a_stall = problem.stall_alpha
         else:
@@ -274,7 +285,7 @@ def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
             # been applied (in the report's manoeuvre: trim with de = -25 deg)
             u_pre = np.array(trim.u, float)
             for e in problem.events[:problem.events.index(stall_ev[0])]:
-                for name, v in _resolve(e.controls, None, trim.u).items():
+                for name, v in _resolve(e.controls, trim.u).items():
                     u_pre[IU[name]] = v
             a_stall, clmax = stall_alpha_clmax(model, u_pre[IU["de"]], u_pre[IU["dr"]], u_pre[IU["da"]])
             stall_info["CL_max"] = clmax
@@ -288,13 +299,14 @@ def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
                 "event 'at = \"stall\"' never happens; give it a time (t_s) or a lower stall_alpha_deg")
         t_stall = pre.metadata["stopped_at_s"]
         stall_info["stall_time_s"] = t_stall
-        timed.append((t_stall, _resolve(stall_ev[0].controls, None, trim.u), stall_ev[0].label))
+        timed.append((t_stall, _resolve(stall_ev[0].controls, trim.u), stall_ev[0].label))
     sched = ControlSchedule.from_events(ac, trim.u, [(t, c) for t, c, _ in timed], problem.rate_limits)
     traj = simulate(model, trim.x, sched, problem.t_final, dt_out=problem.dt_out, rtol=problem.rtol,
                     progress=progress)
     for t, _, label in sorted(timed, key=lambda e: e[0]):
         event_times[label] = t
-    summary = summarise(traj, trim, t_stall, _anti_spin_time(problem, timed), stall_info)
+    summary = summarise(traj, trim, t_stall, _anti_spin_time(problem, timed), stall_info,
+                        t_first_event=t_first)
     summary["events_s"] = event_times
     summary["trim"] = trim.to_json()
     summary["simulation"] = {k: v for k, v in traj.metadata.items()}
@@ -327,22 +339,39 @@ def check_event_limits(problem, aircraft):
                     "inside them")
 
 
+def _pro_spin_sign(problem, timed):
+    """Sign (+1 / -1) of the pro-spin rudder: that of the rudder set at the stall, else of the
+    first rudder event (in time) beyond ANTI_SPIN_MIN_DR; 0 if there is none."""
+    stall_dr = [e.controls.get("dr") for e in problem.events if e.at == "stall"]
+    if stall_dr and isinstance(stall_dr[0], float) and abs(stall_dr[0]) > ANTI_SPIN_MIN_DR:
+        return float(np.sign(stall_dr[0]))
+    for _, c, _ in sorted(timed, key=lambda e: e[0]):
+        dr = c.get("dr")
+        if dr is not None and abs(dr) > ANTI_SPIN_MIN_DR:
+            return float(np.sign(dr))
+    return 0.0
+
+
 def _anti_spin_time(problem, timed):
-    """Time of the first event that moves the rudder to a positive (anti-spin for a starboard
-    spin, dr < 0 pro-spin) deflection after a pro-spin one, else None."""
+    """Time of the first event that moves the rudder beyond ANTI_SPIN_MIN_DR against the
+    pro-spin sign (:func:`_pro_spin_sign`: dr < 0 for the report's starboard spin, dr > 0 for a
+    port one) after a pro-spin deflection, else None."""
+    sgn = _pro_spin_sign(problem, timed)
+    if sgn == 0.0:
+        return None
     seen_pro = False
     for t, c, _ in sorted(timed, key=lambda e: e[0]):
         dr = c.get("dr")
-        if dr is None:
+        if dr is None or abs(dr) <= ANTI_SPIN_MIN_DR:
             continue
-        if dr < 0:
+        if np.sign(dr) == sgn:
             seen_pro = True
-        elif seen_pro and dr > 0 and abs(dr) > 5 * DEG:
+        elif seen_pro:
             return t
     return None
 
 
-def summarise(traj, trim, t_stall, t_anti, stall_info=None) -> dict:
+def summarise(traj, trim, t_stall, t_anti, stall_info=None, t_first_event=None) -> dict:
     """Spin and recovery numbers of a manoeuvre, with units in the keys, beside the report's.
 
     Definitions: the developed spin is the last (up to) three whole turns of heading (psi,
@@ -350,6 +379,8 @@ def summarise(traj, trim, t_stall, t_anti, stall_info=None) -> dict:
     turns and the period the mean time per turn. Recovery time: from the anti-spin rudder to the
     first time after which |Omega| (rotation rate about the flight path) stays below
     RECOVERY_RATE (rad/s) for RECOVERY_HOLD_S. Altitude lost: initial minus final altitude.
+    Entry minimum speed: the least V from ``t_first_event`` (the first timed control event, the
+    entry input; 0 if None) to ENTRY_AFTER_STALL_S after the stall (after that event if no stall).
     """
     t = traj.t
     alpha, V, r = traj.column("alpha"), traj.column("V"), traj.column("r")
@@ -400,7 +431,10 @@ def summarise(traj, trim, t_stall, t_anti, stall_info=None) -> dict:
     out["max_altitude_lost_m"] = float(h[0] - h.min())
     out["peak_speed_kt"] = float(V.max() / KT)
     out["peak_speed_time_s"] = float(t[int(np.argmax(V))])
-    entry = (t >= 5.0) & (t <= (t_stall if t_stall is not None else 5.0) + 5.0)
+    t_entry = float(t_first_event) if t_first_event is not None else 0.0
+    t_entry_end = (t_stall if t_stall is not None else t_entry) + ENTRY_AFTER_STALL_S
+    entry = (t >= t_entry) & (t <= t_entry_end)
+    out["entry_window_s"] = [t_entry, float(t_entry_end)]
     out["entry_min_speed_kt"] = float(V[entry].min() / KT) if entry.any() else None
     out["max_alpha_deg"] = float(alpha.max() / DEG)
     out["min_gamma_deg"] = float(gamma.min() / DEG)

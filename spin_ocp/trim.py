@@ -15,7 +15,13 @@ solved by Ipopt with the exact Hessian (CasADi algorithmic differentiation throu
 B-spline tables). Ipopt then takes Newton steps and reaches residuals near machine precision.
 If it fails, a second NLP ``min ||residual / scale||^2`` inside the same bounds gives the
 closest point found, and :class:`~spin_ocp.errors.TrimError` carries it (``.closest``), with
-its residuals and the controls or angles sitting on a bound. Nothing is clamped silently.
+its residuals and the controls or angles sitting on a bound. The solution is never clamped
+silently: the only clipping is of the *initial guess*, which is moved into the bounds before
+Ipopt starts (harmless: Ipopt needs a starting point inside them, and the answer is judged by its
+residuals alone).
+
+The altitude must be at or below the top of the atmosphere model
+(:data:`spin_ocp.atmosphere.H_MAX_M`, 11 000 m); above it :class:`TrimError` is raised.
 
 The residual norm reported is the 2-norm of (V_dot [m/s^2], alpha_dot, beta_dot [rad/s],
 p_dot, q_dot, r_dot [rad/s^2]) in SI units; a trim is accepted when it is <= RESIDUAL_TOL.
@@ -31,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import TrimError
-from .units import DEG, FT, KT
+from .units import DEG, FT, G0, KT
 
 RESIDUAL_TOL = 1e-9  #: accepted 2-norm of the six trim residuals (SI)
 ALPHA_BOUNDS = (-10 * DEG, 45 * DEG)  #: searched angle of attack, rad
@@ -107,7 +113,7 @@ def _alpha_guess(model, V, altitude):
     from .atmosphere import density
 
     ac = model.aircraft
-    need = ac.mass.mass_kg * 9.80665 / (0.5 * density(altitude) * V ** 2 * ac.geometry.S_m2)
+    need = ac.mass.mass_kg * G0 / (0.5 * density(altitude) * V ** 2 * ac.geometry.S_m2)
     alphas = np.linspace(-5, 30, 71) * DEG
     a = ca.MX.sym("a")
     c = model.aero.rotary(0, 0, 0, 0, a, 0)
@@ -121,22 +127,27 @@ def rectilinear_trim(model, V, altitude, thrust=0.0, guess=None, print_level=0) 
     """Trim ``model`` (a :class:`~spin_ocp.dynamics.SpinModel`) in steady rectilinear flight.
 
     V [m/s] TRUE airspeed, altitude [m], thrust [N] (in [0, aircraft max]). ``guess`` is an
-    optional 6-vector (alpha, beta, theta, de, dr, da) in rad. Raises :class:`TrimError` with
-    ``.closest`` (a :class:`RectilinearTrim` with success False) when no trim exists inside the
-    bounds (below the stall speed, or controls saturated).
+    optional 6-vector (alpha, beta, theta, de, dr, da) in rad; it (or the default guess) is
+    clipped into the bounds before the solve -- only the starting point, never the answer.
+    Raises :class:`TrimError` with ``.closest`` (a :class:`RectilinearTrim` with success False)
+    when no trim exists inside the bounds (below the stall speed, or controls saturated), and
+    :class:`TrimError` (no ``.closest``) for an altitude above the atmosphere model's 11 000 m.
     """
+    from .atmosphere import check_altitude
+
     ac = model.aircraft
     if not V > 0:
         raise TrimError(f"airspeed must be positive, got V = {V} m/s")
     if not 0.0 <= thrust <= ac.thrust.max_N:
         raise TrimError(f"thrust {thrust} N is outside [0, {ac.thrust.max_N}] N of {ac.name}; "
                         "choose a thrust inside the aircraft's range")
+    altitude = check_altitude(altitude, f"rectilinear trim of {ac.name}", TrimError)
     res_f, x_f, u_f = _trim_functions(model, V, altitude, thrust)
     lbz, ubz = _bounds(ac)
     if guess is None:
         a0 = _alpha_guess(model, V, altitude)
         guess = np.array([a0, 0, a0 - 0.05, 0, 0, 0])
-    z0 = np.clip(np.asarray(guess, float), lbz, ubz)
+    z0 = np.clip(np.asarray(guess, float), lbz, ubz)  # starting point only (see the module notes)
 
     z = ca.MX.sym("z", 6)
     opts = {"print_time": False, "ipopt": {"print_level": print_level, "sb": "yes", "tol": 1e-14,

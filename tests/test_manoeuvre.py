@@ -8,7 +8,7 @@ import pytest
 
 from spin_ocp.cli import main
 from spin_ocp.errors import AircraftError, ControlLimitError, ProblemFileError
-from spin_ocp.manoeuvre import load_manoeuvre, run_manoeuvre
+from spin_ocp.manoeuvre import REPORT_MANOEUVRE, load_manoeuvre, run_manoeuvre
 from spin_ocp.simulate import ControlSchedule
 from spin_ocp.units import DEG, FT
 
@@ -23,7 +23,7 @@ def run(tmp_path_factory):
     return out, json.loads((out / "summary.json").read_text())
 
 
-def test_cli_writes_time_history_and_summary(run):
+def test_cli_writes_time_history_and_summary(run, aircraft):
     out, s = run
     header = (out / "time_history.csv").read_text().splitlines()[0].split(",")
     for col in ("t_s", "V_mps", "alpha_deg", "beta_deg", "p_radps", "altitude_m", "north_m", "de_deg",
@@ -33,9 +33,15 @@ def test_cli_writes_time_history_and_summary(run):
     t = data[:, header.index("t_s")]
     assert t[0] == 0.0 and t[-1] == pytest.approx(70.0) and np.all(np.diff(t) > 0)
     dr = data[:, header.index("dr_deg")]
-    # rate limits on: the rudder never moves faster than 60 deg/s (plus output sampling)
-    assert np.max(np.abs(np.diff(dr) / np.diff(t))) <= 60.0 + 1e-6
-    assert s["report"]["spin_alpha_deg"] == 48.0 and "wall_time_s" in s
+    # rate limits on: the rudder never moves faster than the aircraft's rudder rate limit
+    dr_rate_deg = aircraft.controls.rate_limits["dr"] / DEG
+    assert np.max(np.abs(np.diff(dr) / np.diff(t))) <= dr_rate_deg * (1 + 1e-9) + 1e-6
+    # the report block carries the report's numbers (REFERENCE section 6) with their source, and
+    # each is a quantity this run computes under the same key (the CLI's comparison table)
+    assert s["report"] == REPORT_MANOEUVRE
+    assert "REFERENCE section 6" in s["report_source"]
+    assert set(REPORT_MANOEUVRE) <= set(s)
+    assert "wall_time_s" in s
     assert s["trim"]["residual_norm"] <= 1e-9
 
 
@@ -58,6 +64,28 @@ def test_manoeuvre_physics(run):
     assert data[after, header.index("gamma_deg")].max() > 0.0
     assert data[:, header.index("altitude_m")].min() > 0.0  # above ground throughout
     assert 120.0 < s["peak_speed_kt"] < 280.0
+    # the entry window starts at the first timed event (full up elevator at 5 s in the file)
+    assert s["entry_window_s"][0] == pytest.approx(s["events_s"]["elevator full up"]) == 5.0
+    assert s["entry_window_s"][1] == pytest.approx(s["stall_time_s"] + 5.0)
+
+
+def test_port_spin_gets_anti_spin_and_recovery_times(tmp_path):
+    """The mirrored manoeuvre (dr -> +25 deg at the stall, -25 deg anti-spin): the pro-spin rudder
+    sign comes from the stall event, so the anti-spin time and the recovery time are found."""
+    text = PROBLEM.read_text()
+    for old, new in (("t_final_s = 70.0", "t_final_s = 60.0"),
+                     ("dr_deg = -25.0", "dr_deg = 25.0"),      # pro-spin (port) at the stall
+                     ("t_s = 45.0\ndr_deg = 25.0", "t_s = 45.0\ndr_deg = -25.0")):  # anti-spin
+        assert old in text
+        text = text.replace(old, new, 1)
+    p = tmp_path / "port.toml"
+    p.write_text(text)
+    problem = load_manoeuvre(p)
+    assert [e.controls.get("dr") for e in problem.events][1:3] == [25 * DEG, -25 * DEG]
+    _, s = run_manoeuvre(problem)
+    assert s["spin_direction"] == "port" and s["turns"] < -2.0
+    assert s["anti_spin_time_s"] == pytest.approx(45.0)
+    assert s["recovered"] and s["recovery_time_s"] is not None and 0.0 < s["recovery_time_s"] < 8.0
 
 
 def test_developed_spin_like_the_report(run):
@@ -112,6 +140,13 @@ def _variant(tmp_path, old, new):
 def test_unknown_key(tmp_path):
     with pytest.raises(ProblemFileError, match="unknown key.*colour"):
         load_manoeuvre(_variant(tmp_path, "t_final_s = 70.0", "t_final_s = 70.0\ncolour = 'red'"))
+
+
+def test_altitude_above_atmosphere_model(tmp_path):
+    with pytest.raises(ProblemFileError, match=r"above 11000 m.*at or below"):
+        load_manoeuvre(_variant(tmp_path, "altitude_ft = 10000.0", "altitude_ft = 40000.0"))
+    # below sea level is fine (the ISA troposphere extends there)
+    assert load_manoeuvre(_variant(tmp_path, "altitude_ft = 10000.0", "altitude_ft = -500.0")).altitude < 0
 
 
 def test_negative_time(tmp_path):

@@ -85,3 +85,8 @@ def test_below_stall_speed_no_trim(model):
 def test_thrust_outside_range_is_refused(model):
     with pytest.raises(TrimError, match="thrust"):
         rectilinear_trim(model, V90, H10K, -10.0)
+
+
+def test_altitude_above_atmosphere_model_is_refused(model):
+    with pytest.raises(TrimError, match=r"above 11000 m.*at or below 11000 m"):
+        rectilinear_trim(model, V90, 12000.0, 0.0)
