@@ -7,8 +7,6 @@ sequence (psi, theta, phi): heading, pitch, bank.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 
@@ -43,12 +41,18 @@ def euler_from_quaternion(q0, q1, q2, q3):
 
 
 def quaternion_from_euler(phi, theta, psi):
-    """Unit quaternion (q0, q1, q2, q3) from Euler angles (rad), numpy."""
-    cp, sp = math.cos(phi / 2), math.sin(phi / 2)
-    ct, st = math.cos(theta / 2), math.sin(theta / 2)
-    cs, ss = math.cos(psi / 2), math.sin(psi / 2)
-    return np.array([cp * ct * cs + sp * st * ss, sp * ct * cs - cp * st * ss,
-                     cp * st * cs + sp * ct * ss, cp * ct * ss - sp * st * cs])
+    """Unit quaternion (q0, q1, q2, q3) from Euler angles (rad), numpy or CasADi.
+
+    Numpy/float input gives a numpy array of 4; if any angle is a CasADi SX/MX/DM the result
+    is a CasADi column ``vertcat`` of 4.
+    """
+    lib = next((_lib(a) for a in (phi, theta, psi) if _lib(a) is not np), np)
+    cp, sp = lib.cos(phi / 2), lib.sin(phi / 2)
+    ct, st = lib.cos(theta / 2), lib.sin(theta / 2)
+    cs, ss = lib.cos(psi / 2), lib.sin(psi / 2)
+    q = (cp * ct * cs + sp * st * ss, sp * ct * cs - cp * st * ss,
+         cp * st * cs + sp * ct * ss, cp * ct * ss - sp * st * cs)
+    return lib.vertcat(*q) if lib is not np else np.array(q)
 
 
 def body_velocity(V, alpha, beta, lib=np):

@@ -265,3 +265,15 @@ def test_cli_spin_modes(tmp_path):
     for f in ("table1.json", "table1.md", "phase1_pitch.png", "phase1_roll.png", "phase1_yaw.png"):
         assert (out / f).stat().st_size > 0
     assert main(["spin-modes", "--out", str(out)]) == 2  # refuses to overwrite without --force
+
+
+def test_pro_spin_sign_and_casadi_quaternion():
+    from spin_ocp.frames import quaternion_from_euler
+    from spin_ocp.spin.trim import pro_spin_sign
+
+    assert pro_spin_sign(math.radians(-25)) == 1.0 and pro_spin_sign(0.0) == 1.0
+    assert pro_spin_sign(math.radians(25)) == -1.0
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("q", [x], [quaternion_from_euler(x[0], x[1], x[2])])
+    ang = (0.3, -0.7, 1.1)
+    assert np.allclose(np.asarray(f(ang)).ravel(), quaternion_from_euler(*ang), atol=1e-15)

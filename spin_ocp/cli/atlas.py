@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
+from .common import add_control_args
+
 
 def add_parser(subparsers):
     p = subparsers.add_parser("atlas", help="spin-mode atlas over de x dr at fixed da")
-    p.add_argument("--aircraft", default="wamira_like", help="shipped aircraft name or folder with aircraft.toml")
-    p.add_argument("--de", type=float, nargs="+", default=[-25.0, 0.0, 23.0], help="elevator values, deg")
-    p.add_argument("--dr", type=float, nargs="+", default=[-25.0, -12.5, 0.0], help="rudder values, deg")
-    p.add_argument("--da", type=float, default=0.0, help="aileron, deg")
-    p.add_argument("--altitude-ft", dest="altitude_ft", type=float, default=10000.0, help="altitude, ft")
+    add_control_args(p, de=[-25.0, 0.0, 23.0], dr=[-25.0, -12.5, 0.0], grid=True)
     p.add_argument("--workers", type=int, default=2, help="local worker processes")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=cmd_atlas)
     return p
 

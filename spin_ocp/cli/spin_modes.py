@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .common import add_control_args
+
 
 def _label(ac):
     from .tables import plot_label
@@ -11,15 +13,9 @@ def _label(ac):
 
 def add_parser(subparsers):
     p = subparsers.add_parser("spin-modes", help="steady spin modes and their stability at fixed controls")
-    p.add_argument("--aircraft", default="wamira_like", help="shipped aircraft name or folder with aircraft.toml")
-    p.add_argument("--de", type=float, default=-25.0, help="elevator, deg")
-    p.add_argument("--dr", type=float, default=-25.0, help="rudder, deg (negative: starboard spin)")
-    p.add_argument("--da", type=float, default=0.0, help="aileron, deg")
+    add_control_args(p)
     p.add_argument("--thrust-N", dest="thrust_N", type=float, default=0.0, help="thrust, N")
-    p.add_argument("--altitude-ft", dest="altitude_ft", type=float, default=10000.0, help="altitude, ft")
     p.add_argument("--both-signs", action="store_true", help="also search spins against the rudder")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=cmd_spin_modes)
     return p
 
@@ -33,7 +29,7 @@ def cmd_spin_modes(args):
     from ..results import output_dir, write_json
     from ..spin.modes import find_spin_modes, format_modes, table1_comparison, table1_markdown
     from ..spin.phase1 import pitch_balance_curves, roll_balance_curves
-    from ..units import deg2rad, ft2m
+    from ..units import deg2rad, ft2m, rad2deg
 
     names = ["summary.json", "table1.json", "table1.md", "phase1_pitch.png", "phase1_roll.png", "phase1_yaw.png"]
     out = output_dir(args.out, names, args.force)
@@ -48,7 +44,7 @@ def cmd_spin_modes(args):
     print(format_modes(modes))
     p1 = p1s[0]
     print("phase-1 intersections (alpha deg, stable candidate): "
-          + ", ".join(f"{np.degrees(p.alpha):.1f} {p.stable_candidate}" for p in p1.points))
+          + ", ".join(f"{rad2deg(p.alpha):.1f} {p.stable_candidate}" for p in p1.points))
     write_json(out / "summary.json", {
         "aircraft": ac.name, "data": label, "controls": {"de_deg": args.de, "dr_deg": args.dr, "da_deg": args.da,
                                                         "thrust_N": args.thrust_N},

@@ -6,89 +6,90 @@ Every figure carries the data's provenance label (SYNTHETIC for the Wamira-like 
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
+
+from ..units import rad2deg
+from . import style
 
 SYNTHETIC_LABEL = "SYNTHETIC tables (strip-theory model), not Wamira wind-tunnel data"
 
 
+_HEAD_IN = 0.75  #: inches kept free at the top for the heading and the provenance label
+
+
 def _fig(w=7.0, h=4.8):
-    from matplotlib.figure import Figure
+    """A bare figure (``style.new_figure``) at the resolution of ``style.save``."""
+    return style.new_figure(w, h)
 
-    return Figure(figsize=(w, h), dpi=110, layout="constrained")
+
+def _finish(fig, path, heading, label):
+    """Heading and provenance label (``style.title``) above the axes, then the PNG (``style.save``)."""
+    style.title(fig, heading, label)
+    fig.tight_layout()
+    fig.subplots_adjust(top=1.0 - _HEAD_IN / fig.get_figheight())
+    return style.save(fig, path)
 
 
-def _save(fig, path, label):
-    fig.suptitle(label, fontsize=7, color="0.35")
-    path = Path(path)
-    fig.savefig(path)
-    return path
+def _balance_plot(x, curves, aero_key, req_key, aero_labels, xlabel, ylabel, heading, path, label):
+    """Shared body of figures 7 and 8: per alpha the aerodynamic (solid) and required (dashed) moment."""
+    fig = _fig()
+    ax = fig.add_subplot()
+    for i, a in enumerate(curves["alpha_deg"]):
+        c = f"C{i}"
+        ax.plot(x, curves[aero_key][i], color=c, label=aero_labels[i])
+        ax.plot(x, curves[req_key][i], color=c, ls="--", label=f"required (-inertial), alpha {a:g} deg")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=6, ncol=2)
+    ax.grid(alpha=0.3)
+    return _finish(fig, path, heading, label)
 
 
 def plot_pitch_balance(curves, path, label=SYNTHETIC_LABEL, title=""):
     """Report figure 7: aerodynamic Cm and the inertial term over Omega* for several alpha (beta = 0)."""
-    fig = _fig()
-    ax = fig.add_subplot()
-    om = curves["omega_star"]
-    for i, a in enumerate(curves["alpha_deg"]):
-        c = f"C{i}"
-        ax.plot(om, curves["Cm_aero"][i], color=c, label=f"aero, alpha {a:g} deg")
-        ax.plot(om, curves["Cm_required"][i], color=c, ls="--", label=f"required (-inertial), alpha {a:g} deg")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("spin coefficient Omega* = Omega b / 2V")
-    ax.set_ylabel("pitching moment coefficient Cm")
-    ax.set_title(title or "Pitching-moment balance (beta = 0): equilibrium where aero = required")
-    ax.legend(fontsize=6, ncol=2)
-    ax.grid(alpha=0.3)
-    return _save(fig, path, label)
+    return _balance_plot(curves["omega_star"], curves, "Cm_aero", "Cm_required",
+                         [f"aero, alpha {a:g} deg" for a in curves["alpha_deg"]],
+                         "spin coefficient Omega* = Omega b / 2V", "pitching moment coefficient Cm",
+                         title or "Pitching-moment balance (beta = 0): equilibrium where aero = required",
+                         path, label)
 
 
 def plot_roll_balance(curves, path, label=SYNTHETIC_LABEL, title=""):
     """Report figure 8: aerodynamic Cl and the inertial term over beta along the pitch curve."""
-    fig = _fig()
-    ax = fig.add_subplot()
-    be = np.degrees(curves["beta"])
-    for i, a in enumerate(curves["alpha_deg"]):
-        c = f"C{i}"
-        ax.plot(be, curves["Cl_aero"][i], color=c, label=f"aero, alpha {a:g} deg (Om* {curves['omega_star'][i]:.3f})")
-        ax.plot(be, curves["Cl_required"][i], color=c, ls="--", label=f"required (-inertial), alpha {a:g} deg")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("sideslip beta (deg)")
-    ax.set_ylabel("rolling moment coefficient Cl")
-    ax.set_title(title or "Rolling-moment balance along the pitch-equilibrium curve")
-    ax.legend(fontsize=6, ncol=2)
-    ax.grid(alpha=0.3)
-    return _save(fig, path, label)
+    return _balance_plot(rad2deg(np.asarray(curves["beta"])), curves, "Cl_aero", "Cl_required",
+                         [f"aero, alpha {a:g} deg (Om* {om:.3f})"
+                          for a, om in zip(curves["alpha_deg"], curves["omega_star"])],
+                         "sideslip beta (deg)", "rolling moment coefficient Cl",
+                         title or "Rolling-moment balance along the pitch-equilibrium curve", path, label)
 
 
 def plot_yaw_balance(result, path, label=SYNTHETIC_LABEL, title=""):
     """Report figure 9: aerodynamic vs required yawing moment over alpha, intersections marked."""
     fig = _fig(7.0, 6.4)
     ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
-    a = np.degrees(result.alpha)
+    a = rad2deg(result.alpha)
     ax.plot(a, result.Cn_aero, "C0", label="aerodynamic Cn")
     ax.plot(a, result.Cn_req, "C3--", label="inertial (required) Cn")
     for n, p in enumerate(result.points):
         st = p.stable_candidate
-        ax.plot(np.degrees(p.alpha), p.yaw_slope * 0 + np.interp(p.alpha, result.alpha, result.Cn_req),
+        ax.plot(rad2deg(p.alpha), p.yaw_slope * 0 + np.interp(p.alpha, result.alpha, result.Cn_req),
                 "o", mfc="C2" if st else "none", mec="C2" if st else "C1", ms=8)
-        ax.annotate(f"{np.degrees(p.alpha):.1f} deg\n{'stable cand.' if st else 'unstable'}",
-                    (np.degrees(p.alpha), np.interp(p.alpha, result.alpha, result.Cn_req)),
+        ax.annotate(f"{rad2deg(p.alpha):.1f} deg\n{'stable cand.' if st else 'unstable'}",
+                    (rad2deg(p.alpha), np.interp(p.alpha, result.alpha, result.Cn_req)),
                     textcoords="offset points", xytext=(4, 8 + 22 * (n % 2)), fontsize=7,
                     arrowprops={"arrowstyle": "-", "color": "0.6"})
     ax.set_ylabel("yawing moment coefficient Cn")
-    ax.set_title(title or "Yawing-moment balance along the pitch/roll curve (phase 1)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     ax2.plot(a, result.omega_star, "C0", label="Omega* (pitch)")
     ax2.set_ylabel("Omega*")
     ax3 = ax2.twinx()
-    ax3.plot(a, np.degrees(result.beta), "C1", label="beta (roll)")
+    ax3.plot(a, rad2deg(result.beta), "C1", label="beta (roll)")
     ax3.set_ylabel("beta (deg)", color="C1")
     ax2.set_xlabel("angle of attack alpha (deg)")
     ax2.grid(alpha=0.3)
-    return _save(fig, path, label)
+    return _finish(fig, path, title or "Yawing-moment balance along the pitch/roll curve (phase 1)", label)
 
 
 def plot_branches(branches, path, label=SYNTHETIC_LABEL, title=""):
@@ -96,15 +97,15 @@ def plot_branches(branches, path, label=SYNTHETIC_LABEL, title=""):
     fig = _fig(7.0, 6.4)
     ax, ax2 = fig.subplots(2, 1, sharex=True)
     for n, br in enumerate(branches):
-        mu = np.degrees(br.mu)
-        for y, a in ((np.degrees(br.z[:, 1]), ax), (br.omega_star, ax2)):
+        mu = rad2deg(br.mu)
+        for y, a in ((rad2deg(br.z[:, 1]), ax), (br.omega_star, ax2)):
             st = br.stable
             for i in range(len(mu) - 1):
                 ls = "-" if (st[i] and st[i + 1]) else "--"
                 a.plot(mu[i:i + 2], y[i:i + 2], color=f"C{n}", ls=ls, lw=1.6)
         for tp in br.turning_points:
             j = tp["index"]
-            ax.plot(mu[j], np.degrees(br.z[j, 1]), "kv", ms=7)
+            ax.plot(mu[j], rad2deg(br.z[j, 1]), "kv", ms=7)
         for b in br.bifurcations:
             mk = "s" if b["type"] == "Hopf" else "D"
             ax.plot(b[f"{br.param}_deg"], b["alpha_deg"], mk, color="C3", mfc="none", ms=8)
@@ -118,10 +119,9 @@ def plot_branches(branches, path, label=SYNTHETIC_LABEL, title=""):
     ax2.set_ylabel("Omega*")
     p = branches[0].param if branches else "dr"
     ax2.set_xlabel({"dr": "rudder dr", "de": "elevator de", "da": "aileron da"}[p] + " (deg)")
-    ax.set_title(title or "Steady spin branches (pseudo-arclength continuation)")
     ax.grid(alpha=0.3)
     ax2.grid(alpha=0.3)
-    return _save(fig, path, label)
+    return _finish(fig, path, title or "Steady spin branches (pseudo-arclength continuation)", label)
 
 
 def plot_atlas(atlas, path, label=SYNTHETIC_LABEL, title=""):
@@ -141,5 +141,4 @@ def plot_atlas(atlas, path, label=SYNTHETIC_LABEL, title=""):
     ax.set_xlabel("rudder dr (deg)")
     ax.set_ylabel("elevator de (deg)")
     fig.colorbar(im, ax=ax, label="alpha of flattest stable spin (deg)")
-    ax.set_title(title or f"Spin-mode atlas, da = {atlas.da_deg:g} deg: modes (stable)")
-    return _save(fig, path, label)
+    return _finish(fig, path, title or f"Spin-mode atlas, da = {atlas.da_deg:g} deg: modes (stable)", label)

@@ -9,12 +9,14 @@ interface: a ``ProcessPoolExecutor`` (default, 2 workers, 'spawn' start) or a Da
 from __future__ import annotations
 
 import concurrent.futures as cf
-import math
 import multiprocessing
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from ..units import deg2rad, rad2deg
+from .modes import DEFAULT_ALTITUDE_M
 
 
 def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False):
@@ -26,7 +28,7 @@ def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False):
     t0 = time.perf_counter()
     model = SpinModel(load_aircraft(aircraft_ref))
     modes = find_spin_modes(model, [de, dr, da, 0.0], altitude_m, both_signs=both_signs)
-    return {"de_deg": math.degrees(de), "dr_deg": math.degrees(dr), "da_deg": math.degrees(da),
+    return {"de_deg": rad2deg(de), "dr_deg": rad2deg(dr), "da_deg": rad2deg(da),
             "modes": [m.to_json() for m in modes], "wall_time_s": time.perf_counter() - t0}
 
 
@@ -75,7 +77,7 @@ def make_executor(scheduler=None, workers=2):
     return ex, ex.shutdown
 
 
-def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=3048.0, executor=None, workers=2,
+def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTITUDE_M, executor=None, workers=2,
                scheduler=None, progress=print, both_signs=False):
     """Atlas over de x dr (degrees at this edge) at da; cells through ``executor`` (or a new one).
 
@@ -88,8 +90,8 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=3048.0, exec
         executor, closer = make_executor(scheduler, workers)
     try:
         keys = [(i, j) for i in range(len(de_deg)) for j in range(len(dr_deg))]
-        futs = {executor.submit(atlas_cell, str(aircraft_ref), math.radians(de_deg[i]), math.radians(dr_deg[j]),
-                                math.radians(da_deg), float(altitude_m), both_signs): (i, j) for i, j in keys}
+        futs = {executor.submit(atlas_cell, str(aircraft_ref), deg2rad(de_deg[i]), deg2rad(dr_deg[j]),
+                                deg2rad(float(da_deg)), float(altitude_m), both_signs): (i, j) for i, j in keys}
         done = {}
         for n, fut in enumerate(cf.as_completed(futs), 1):
             done[futs[fut]] = res = fut.result()

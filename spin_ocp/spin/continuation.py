@@ -20,11 +20,12 @@ import numpy as np
 
 from ..errors import ConvergenceError
 from ..units import rad2deg
-from .modes import ModeFinder
+from .modes import Z_SCALE, ModeFinder, _same
 from .trim import spin_mode_from_z
 
 PARAM_INDEX = {"de": 0, "dr": 1, "da": 2}
-_SCALE = np.array([50.0, 1, 1, 1, 1, 1, 1])
+_SCALE = np.append(Z_SCALE, 1.0)  #: scale of w = (z, mu)
+_ON_BRANCH_TOL = 1e-4  #: scaled distance below which a mode lies on a computed branch
 
 
 @dataclass
@@ -201,3 +202,33 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             bif.append(entry)
     return Branch(param, mus, Z, Z[:, 3] * b / (2 * Z[:, 0]), np.array(resn), np.array(stable, bool),
                   np.array(maxre), eigs, turning, bif, u, float(altitude_m), stop)
+
+
+def continue_modes(model, u, altitude_m, modes, param="dr", mu_end=0.0, progress=None, finder=None, **kwargs):
+    """Continue every mode of ``modes`` (e.g. from ``find_spin_modes`` at ``u``) in ``param`` to ``mu_end``.
+
+    A mode that already lies on a branch computed from an earlier mode (scaled distance to one of
+    its points, ``modes._same``, below 1e-4) is skipped. ``progress(message)`` (e.g. ``print``)
+    receives one line per mode, every tenth point and a summary per branch. Further keyword
+    arguments go to :func:`continue_spin`. Returns the list of :class:`Branch`.
+    """
+    finder = finder or ModeFinder(model)
+    say = progress or (lambda msg: None)
+    branches = []
+    for m in modes:
+        if any(_same(m.z, b.z, _ON_BRANCH_TOL) for b in branches):
+            say(f"  mode alpha {rad2deg(m.alpha):.1f} deg lies on an earlier branch")
+            continue
+
+        def point(i, mu, alpha):
+            if i % 10 == 0:
+                say(f"    point {i}: {param} {rad2deg(mu):+.2f} deg, alpha {rad2deg(alpha):.1f} deg")
+
+        say(f"  branch from alpha {rad2deg(m.alpha):.1f} deg ({'stable' if m.stable else 'unstable'})")
+        br = continue_spin(model, u, altitude_m, m.z, param, mu_end, finder=finder,
+                           progress=point if progress else None, **kwargs)
+        branches.append(br)
+        say(f"    {len(br.mu)} points, {param} {rad2deg(br.mu[0]):+.2f} -> {rad2deg(br.mu[-1]):+.2f} deg; "
+            f"turning points {[round(t[f'{param}_deg'], 2) for t in br.turning_points]}; "
+            f"bifurcations {[(b['type'], round(b[f'{param}_deg'], 2)) for b in br.bifurcations]}")
+    return branches

@@ -2,7 +2,7 @@
 
 Search: multi-start of the full trim (``trim.SpinTrimmer``) from every phase-1 intersection and
 from a grid of guesses over alpha (15-85 deg by default) with the sign of Omega given by the
-rudder's pro-spin direction (-sign(dr); +1 at dr = 0), optionally also the opposite sign.
+rudder's pro-spin direction (``trim.pro_spin_sign``: -sign(dr); +1 at dr = 0), optionally also the opposite sign.
 Converged points (scaled residual <= 1e-9, inside the physical box) are deduplicated.
 
 Stability: eigenvalues of the exact (CasADi) Jacobian of the *full* dynamics ``SpinModel.f``
@@ -23,9 +23,12 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..units import G0, rad2deg
+from ..frames import quaternion_from_euler
+from ..units import DEG, G0, deg2rad, ft2m, rad2deg
 from .phase1 import CoefficientEvaluator, SpinConstants, lift_drag, phase1
-from .trim import RESIDUAL_TOL, SpinTrimmer, quaternion_from_euler_ca, spin_mode_from_z
+from .trim import RESIDUAL_TOL, SpinTrimmer, pro_spin_sign, spin_mode_from_z
+
+DEFAULT_ALTITUDE_M = ft2m(10000.0)  #: 10 000 ft, the report's spin altitude
 
 REDUCED_STATES = ("V", "alpha", "beta", "p", "q", "r", "theta", "phi")
 
@@ -34,7 +37,7 @@ def reduced_dynamics(model) -> ca.Function:
     """``f8(y[8], u[4], altitude) -> ydot[8]`` and its exact Jacobian, from the full ``model.f``."""
     y, u, h = ca.MX.sym("y", 8), ca.MX.sym("u", 4), ca.MX.sym("h", 1)
     th, ph = y[6], y[7]
-    x = ca.vertcat(y[0:6], quaternion_from_euler_ca(ph, th, 0.0), 0.0, 0.0, h)
+    x = ca.vertcat(y[0:6], quaternion_from_euler(ph, th, 0.0), 0.0, 0.0, h)
     xd = model.f(x, u)
     p, q, r = y[3], y[4], y[5]
     ydot = ca.vertcat(xd[0:6], q * ca.cos(ph) - r * ca.sin(ph),
@@ -85,7 +88,7 @@ def _guess(consts, ev, p1, alpha, sign):
     if not np.isfinite(om) or p1.sign != sign:
         om = sign * 0.3
     if not np.isfinite(be) or p1.sign != sign:
-        be = -sign * math.radians(5.0)
+        be = -sign * 5.0 * DEG
     C = ev.scalar(be, alpha, om)
     CL, CD = lift_drag(C, alpha, be)
     CD = max(float(CD), 0.05)
@@ -99,9 +102,18 @@ def _guess(consts, ev, p1, alpha, sign):
     return np.array([V, alpha, be, Om, theta, phi])
 
 
+#: scale of z = (V, alpha, beta, Omega, theta, phi) when comparing trim points (V in 50 m/s)
+Z_SCALE = np.array([50.0, 1, 1, 1, 1, 1])
+
+
+def _distance(z1, z2):
+    """Scaled distance(s) between trim points; ``z2`` may be an array (n, 6) of points."""
+    return np.linalg.norm((np.asarray(z2) - np.asarray(z1)) / Z_SCALE, axis=-1)
+
+
 def _same(z1, z2, tol=1e-5):
-    s = np.array([50.0, 1, 1, 1, 1, 1])
-    return np.linalg.norm((np.asarray(z1) - np.asarray(z2)) / s) < tol
+    """True if two trim points (or ``z1`` and any row of ``z2``) agree within ``tol`` (scaled)."""
+    return bool(np.min(_distance(z1, z2)) < tol)
 
 
 def find_spin_modes(model, u, altitude_m, alpha_grid_deg=None, both_signs=False, finder=None,
@@ -116,8 +128,8 @@ def find_spin_modes(model, u, altitude_m, alpha_grid_deg=None, both_signs=False,
     if u.size == 3:
         u = np.append(u, 0.0)
     finder = finder or ModeFinder(model)
-    alpha_grid = np.radians(np.arange(15.0, 85.1, 5.0) if alpha_grid_deg is None else alpha_grid_deg)
-    pro = -1.0 if u[1] > 0 else 1.0
+    alpha_grid = deg2rad(np.asarray(np.arange(15.0, 85.1, 5.0) if alpha_grid_deg is None else alpha_grid_deg, float))
+    pro = pro_spin_sign(u[1])
     signs = (pro, -pro) if both_signs else (pro,)
     consts = SpinConstants.of(model.aircraft, altitude_m)
     ev = CoefficientEvaluator(model.aero, *u[:3])
@@ -167,15 +179,15 @@ TABLE1_CAVEAT = ("spin_ocp rows use SYNTHETIC aerodynamic tables (a strip-theory
                  "of that tuning, not a validation.")
 
 
-def table1_comparison(model, altitude_m=3048.0):
+def table1_comparison(model, altitude_m=DEFAULT_ALTITUDE_M):
     """The report's Table 1 beside our phase-1 and full-trim spin at de = dr = -25 deg, da = 0.
 
     Our rows are the phase-1 intersection and the full-trim mode nearest the report's
     alpha 49.6 deg (the flat spin). Returns {'rows': [...], 'caveat': str, 'all_modes': [...]}.
     """
-    u = np.array([math.radians(-25), math.radians(-25), 0.0, 0.0])
+    u = np.array([-25 * DEG, -25 * DEG, 0.0, 0.0])
     modes, p1s = find_spin_modes(model, u, altitude_m, return_phase1=True)
-    target = math.radians(49.6)
+    target = 49.6 * DEG
     rows = [dict(r) for r in TABLE1]
     pts = p1s[0].points if p1s and p1s[0] is not None else []
     if pts:

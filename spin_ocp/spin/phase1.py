@@ -29,11 +29,12 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..atmosphere import density
-from ..units import G0, rad2deg
+from ..units import DEG, G0, deg2rad, rad2deg
+from .trim import pro_spin_sign
 
-ALPHA_RANGE = (math.radians(2.0), math.radians(88.0))  #: alpha searched (inside the tested 0-90 deg)
+ALPHA_RANGE = (2.0 * DEG, 88.0 * DEG)  #: alpha searched (inside the tested 0-90 deg)
 OMEGA_STAR_MAX = 0.6  #: |Omega*| searched (the tested range)
-BETA_RANGE = (math.radians(-25.0), math.radians(25.0))  #: beta searched in the roll balance
+BETA_RANGE = (-25.0 * DEG, 25.0 * DEG)  #: beta searched in the roll balance
 
 
 class CoefficientEvaluator:
@@ -179,14 +180,17 @@ def phase1(model_or_aircraft, u, altitude_m, sign=None, n_alpha=173, n_omega=61)
     """Phase-1 spin prediction at controls ``u`` = (de, dr, da[, thrust]) rad, altitude (m).
 
     ``sign`` of Omega (+1 starboard, -1 port) defaults to the rudder's pro-spin direction
-    (-sign(dr); +1 at dr = 0). Returns a :class:`Phase1Result`; its ``points`` are the yaw
-    intersections, each with V (eq 7), R_s (eq 8) and the slope-rule stability candidate.
+    (:func:`~spin_ocp.spin.trim.pro_spin_sign`: -sign(dr); +1 at dr = 0). Returns a
+    :class:`Phase1Result`; its ``points`` are the yaw intersections, each with V (eq 7), R_s
+    (eq 8) and the slope-rule stability candidate. Intersections where C_D <= 0 (no real
+    airspeed from eq 7, so V and Omega would be NaN) are dropped: every returned point has a
+    finite V and Omega and is a usable start (``Phase1Point.guess``) of the full trim.
     """
     aircraft = getattr(model_or_aircraft, "aircraft", model_or_aircraft)
     aero = getattr(model_or_aircraft, "aero", None) or aircraft.aero
     de, dr, da = (float(v) for v in u[:3])
     if sign is None:
-        sign = -1.0 if dr > 0 else 1.0
+        sign = pro_spin_sign(dr)
     sign = float(np.sign(sign))
     k = SpinConstants.of(aircraft, altitude_m)
     ev = CoefficientEvaluator(aero, de, dr, da)
@@ -261,7 +265,9 @@ def phase1(model_or_aircraft, u, altitude_m, sign=None, n_alpha=173, n_omega=61)
         C, CL, CD, sig, _, _ = yaw_terms(al, om, be)
         h = 1e-4
         slope = (yaw_excess(al + h) - yaw_excess(al - h)) / (2 * h)
-        V = math.sqrt(2 * k.m * G0 / (k.rho * k.S * CD)) if CD > 0 else np.nan
+        if not CD > 0:
+            continue  # eq 7 has no real V (V, Omega would be NaN): not a spin, not a trim seed
+        V = math.sqrt(2 * k.m * G0 / (k.rho * k.S * CD))
         Rs = k.rho * k.S * k.b ** 2 * CL / (8 * k.m * om ** 2)
         Om = 2 * V * om / k.b
         e = be + sig
@@ -285,7 +291,7 @@ def pitch_balance_curves(model_or_aircraft, u, altitude_m, alphas_deg=(30, 40, 5
     oms = sign * np.linspace(0.01, OMEGA_STAR_MAX, n_omega)
     out = {"omega_star": oms, "alpha_deg": list(alphas_deg), "Cm_aero": [], "Cm_required": []}
     for a in alphas_deg:
-        al = math.radians(a)
+        al = deg2rad(float(a))
         C = ev(np.zeros_like(oms), np.full_like(oms, al), oms)
         CL, _ = lift_drag(C, al, 0.0)
         out["Cm_aero"].append(C[:, 4])
@@ -302,7 +308,7 @@ def roll_balance_curves(model_or_aircraft, result: Phase1Result, alphas_deg=(30,
     betas = np.linspace(*BETA_RANGE, 51)
     out = {"beta": betas, "alpha_deg": [], "Cl_aero": [], "Cl_required": [], "omega_star": []}
     for a in alphas_deg:
-        al = math.radians(a)
+        al = deg2rad(float(a))
         om = float(np.interp(al, result.alpha, result.omega_star))
         if not np.isfinite(om):
             continue

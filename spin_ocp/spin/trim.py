@@ -24,31 +24,32 @@ import casadi as ca
 import numpy as np
 
 from ..errors import TrimError
-from ..units import G0, rad2deg
+from ..frames import gravity_direction_body, quaternion_from_euler
+from ..units import DEG, G0, rad2deg
 
 RESIDUAL_TOL = 1e-9  #: accepted scaled residual norm of a spin mode
 _POLISH_TOL = 1e-12
 
 
-def quaternion_from_euler_ca(phi, theta, psi):
-    """Unit quaternion (scalar first, NED -> body) from 3-2-1 Euler angles, CasADi expressions."""
-    cp, sp = ca.cos(phi / 2), ca.sin(phi / 2)
-    ct, st = ca.cos(theta / 2), ca.sin(theta / 2)
-    cs, ss = ca.cos(psi / 2), ca.sin(psi / 2)
-    return ca.vertcat(cp * ct * cs + sp * st * ss, sp * ct * cs - cp * st * ss,
-                      cp * st * cs + sp * ct * ss, cp * ct * ss - sp * st * cs)
+def pro_spin_sign(dr):
+    """Sign of Omega of the spin the rudder drives (the pro-spin direction): -sign(dr), +1 at dr = 0.
+
+    Convention (REFERENCE.md section 2): dr < 0 is (full) starboard rudder, which drives a
+    starboard spin, Omega > 0 (clockwise seen from above); dr > 0 drives a port spin, Omega < 0.
+    """
+    return -1.0 if dr > 0 else 1.0
 
 
 def spin_axis_body(theta, phi, lib=ca):
-    """k_B, the vertical (NED down) unit vector in body axes."""
-    return (-lib.sin(theta), lib.sin(phi) * lib.cos(theta), lib.cos(phi) * lib.cos(theta))
+    """k_B, the vertical (NED down) unit vector in body axes (``frames.gravity_direction_body``)."""
+    return gravity_direction_body(phi, theta, lib)
 
 
-def state_from_spin(z, altitude, lib=ca):
+def state_from_spin(z, altitude):
     """13-state vector (CasADi) of the steady spin z = (V, alpha, beta, Omega, theta, phi), psi = 0."""
     V, al, be, Om, th, ph = (z[i] for i in range(6))
     k = spin_axis_body(th, ph)
-    return ca.vertcat(V, al, be, Om * k[0], Om * k[1], Om * k[2], quaternion_from_euler_ca(ph, th, 0.0),
+    return ca.vertcat(V, al, be, Om * k[0], Om * k[1], Om * k[2], quaternion_from_euler(ph, th, 0.0),
                       0.0, 0.0, altitude)
 
 
@@ -97,20 +98,22 @@ class SpinTrimmer:
 
     def bounds(self, sign):
         """Box of (V, alpha, beta, Omega, theta, phi) for a spin of the given sign of Omega."""
-        lo = np.array([5.0, math.radians(-5), math.radians(-45), 1e-3, math.radians(-89.5), math.radians(-89.5)])
-        hi = np.array([250.0, math.radians(95), math.radians(45), 15.0, math.radians(89.5), math.radians(89.5)])
+        lo = np.array([5.0, -5 * DEG, -45 * DEG, 1e-3, -89.5 * DEG, -89.5 * DEG])
+        hi = np.array([250.0, 95 * DEG, 45 * DEG, 15.0, 89.5 * DEG, 89.5 * DEG])
         if sign < 0:
             lo[3], hi[3] = -15.0, -1e-3
         return lo, hi
 
     def newton(self, z, u, h, max_steps=8):
-        """Newton polish on the square system; returns (z, residual norm, steps)."""
+        """Newton polish on the square system; returns (z, residual norm, accepted steps).
+
+        Stops when the scaled residual is <= 1e-12, after ``max_steps`` accepted steps, or at the
+        first step that does not decrease the residual (that step is rejected and not counted).
+        """
         z = np.array(z, float)
         r = np.asarray(self.jacobian(z, u, h)[0], float).ravel()
         n = 0
-        for n in range(1, max_steps + 1):
-            if np.linalg.norm(r) <= _POLISH_TOL:
-                return z, float(np.linalg.norm(r)), n - 1
+        while n < max_steps and np.linalg.norm(r) > _POLISH_TOL:
             r_, J, _ = (np.asarray(a, float) for a in self.jacobian(z, u, h))
             try:
                 dz = np.linalg.solve(J, -r_.ravel())
@@ -119,8 +122,9 @@ class SpinTrimmer:
             z_new = z + dz
             r_new = np.asarray(self.residual(z_new, u, h), float).ravel()
             if np.linalg.norm(r_new) >= np.linalg.norm(r):
-                break
+                break  # rejected: not an iteration
             z, r = z_new, r_new
+            n += 1
         return z, float(np.linalg.norm(r)), n
 
     def solve(self, u, altitude_m, guess, sign=None):
