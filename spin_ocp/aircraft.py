@@ -113,6 +113,10 @@ class Aircraft:
         """The aerodynamic model (CasADi interpolants), built on first use for this instance."""
         from .aero import TableAero, check_control_ranges
 
+        if self.damping == "full" and not self.database.damping_full:
+            raise AircraftError(f"{self.folder / 'aircraft.toml'} [aero]: damping = 'full' but "
+                                f"{self.database_dir / 'damping.csv'} has only the diagonal terms (Clp, Cmq, Cnr); "
+                                "add the six off-diagonal columns or set damping = 'diagonal'")
         aero = TableAero(self.database, full_damping=(self.damping == "full"))
         check_control_ranges(aero, self.controls.limits, self.folder / "aircraft.toml")
         return aero

@@ -307,4 +307,58 @@ def test_cli_build_and_plot(tmp_path, capsys, monkeypatch):
     assert all(p.stat().st_size > 10_000 for p in pngs)
     from spin_ocp.aircraft import load_aircraft
 
-    assert "SYNTHETIC data (not Wamira)" in cli.plot_label(load_aircraft(folder))
+    ac = load_aircraft(folder)
+    assert cli.plot_label(ac) == ac.label and "SYNTHETIC" in cli.plot_label(ac)
+    # a second plot into the same folder refuses to overwrite, --force replaces
+    from spin_ocp.results import OutputExistsError
+
+    args = parser.parse_args(["tables", "plot", str(folder), "--out", str(tmp_path / "png")])
+    with pytest.raises(OutputExistsError, match="--force"):
+        _quiet(args.func, args)
+    args = parser.parse_args(["tables", "plot", str(folder), "--out", str(tmp_path / "png"), "--force"])
+    assert _quiet(args.func, args) == 0
+
+
+def _measured_aircraft(tmp_path):
+    """An aircraft folder whose raw/ holds 'measured' (FAKE analytic) runs: nothing is generated."""
+    dst = tmp_path / "measured"
+    dst.mkdir()
+    shutil.copy(REPO / "tables" / "wamira_like" / "aircraft.toml", dst / "aircraft.toml")
+    (dst / "metadata.toml").write_text('aircraft = "measured"\nstatement = "FAKE analytic test data"\n')
+    write_fake(dst / "raw")
+    return dst
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir())}
+
+
+def test_failed_forced_build_keeps_existing_processed_files(tmp_path):
+    folder = _measured_aircraft(tmp_path)
+    build_tables(folder, progress=lambda m: None)
+    before = _snapshot(folder / "processed")
+    assert "base_de+00_dr+00_beta+10.csv" in before and "processing_report.json" in before
+    bad = folder / "raw" / "de+00_dr+00_da+00_beta+00.csv"
+    edit = bad.read_text().splitlines()
+    edit[3] = edit[3].rsplit(",", 1)[0] + ",not-a-number"
+    bad.write_text("\n".join(edit) + "\n")
+    with pytest.raises(TableError, match="not a number"):
+        build_tables(folder, force=True, progress=lambda m: None)
+    assert _snapshot(folder / "processed") == before
+
+
+def test_failed_forced_synthetic_build_keeps_raw_and_processed(tmp_path, monkeypatch):
+    import spin_ocp.aerodata.processing as processing
+
+    folder = _aircraft_copy(tmp_path)
+    _quiet(build_tables, folder, progress=lambda m: None)
+    raw_before, out_before = _snapshot(folder / "raw"), _snapshot(folder / "processed")
+
+    def broken(*a, **kw):
+        raise TableError("raw", "raw run", "simulated processing failure")
+
+    monkeypatch.setattr(processing, "process", broken)
+    with pytest.raises(TableError, match="simulated processing failure"):
+        _quiet(build_tables, folder, force=True, progress=lambda m: None)
+    assert _snapshot(folder / "raw") == raw_before and _snapshot(folder / "processed") == out_before
+    assert sorted(p.name for p in folder.iterdir()) == ["aircraft.toml", "metadata.toml", "processed", "raw"]

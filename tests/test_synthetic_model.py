@@ -1,18 +1,21 @@
 """Physics tests of the SYNTHETIC strip-theory Wamira-like model (spin_ocp.synthetic)."""
 
 import csv
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from spin_ocp.synthetic import calibration, wamira_like
+from spin_ocp.units import FT, deg2rad, rad2deg
 from spin_ocp.synthetic.strip_model import (
     body_coefficients,
     damping_matrix,
     rotary_coefficients,
 )
 
-R = np.radians
+R = deg2rad
 LON = [0, 2, 4]  # Cx, Cz, Cm: even under y -> -y
 LAT = [1, 3, 5]  # Cy, Cl, Cn: odd
 
@@ -29,7 +32,7 @@ def sym(params):
 
 @pytest.fixture(scope="module")
 def spin(params):
-    return calibration.spin_trim(params, R(-25.0), R(-25.0), 0.0, 10000 * 0.3048)
+    return calibration.spin_trim(params, R(-25.0), R(-25.0), 0.0, 10000 * FT)
 
 
 def test_mirror_symmetry_exact_rotary(sym):
@@ -218,6 +221,44 @@ def test_full_grid_matches_direct_evaluation(params):
     np.testing.assert_allclose(g[2, 0, 0, 2, 7, 7], c, rtol=1e-12, atol=1e-14)
 
 
+def test_mass_properties_agree_with_aircraft_toml():
+    from spin_ocp import load_aircraft
+
+    toml_path = Path(__file__).resolve().parent.parent / "tables" / "wamira_like" / "aircraft.toml"
+    cfg = tomllib.loads(toml_path.read_text())
+    mp = wamira_like.mass_properties()
+    for k in ("S_m2", "b_m", "cbar_m"):
+        assert mp[k] == pytest.approx(cfg["geometry"][k], rel=1e-12), k
+    for k in ("mass_kg", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2", "Ixz_kgm2"):
+        assert mp[k] == pytest.approx(cfg["mass"][k], rel=1e-12, abs=1e-12), k
+    assert mp["cg_frac_cbar"] == pytest.approx(cfg["mass"]["xcg_cbar"], rel=1e-12)
+    # and as the package reads it
+    ac = load_aircraft(toml_path.parent)
+    assert (ac.geometry.S_m2, ac.geometry.b_m, ac.geometry.cbar_m) == pytest.approx(
+        (mp["S_m2"], mp["b_m"], mp["cbar_m"]))
+    assert (ac.mass.mass_kg, ac.mass.Ixx, ac.mass.Iyy, ac.mass.Izz, ac.mass.Ixz, ac.mass.xcg_cbar) == \
+        pytest.approx((mp["mass_kg"], mp["Ixx_kgm2"], mp["Iyy_kgm2"], mp["Izz_kgm2"], mp["Ixz_kgm2"],
+                       mp["cg_frac_cbar"]))
+
+
+def test_run_filename_is_lossless_for_fractional_degrees():
+    assert wamira_like.run_filename(0, -25, 18, -10) == "de+00_dr-25_da+18_beta-10.csv"
+    assert wamira_like.run_filename(2.5, 3, -0.25, 0) == "de+02.5_dr+03_da-00.25_beta+00.csv"
+    assert wamira_like.run_filename(2.5, 0, 0, 0) != wamira_like.run_filename(3, 0, 0, 0)
+
+
+def test_calibration_shares_units_and_atmosphere(params):
+    from spin_ocp import atmosphere, units
+
+    assert calibration.G0 is units.G0 and calibration.FT is units.FT and calibration.KT is units.KT
+    assert calibration.isa_density(3000.0) == pytest.approx(float(atmosphere.density(3000.0)), rel=1e-15)
+    # the spin guesses use the parameters' span
+    wide = params.replace(b_m=2 * params.b_m)
+    g1 = calibration._spin_guesses(params, 0, 0, 0, 1.0)[0]
+    g2 = calibration._spin_guesses(wide, 0, 0, 0, 1.0)[0]
+    assert g1[3] == pytest.approx(2 * g2[3])
+
+
 def test_mass_properties_consistent(params):
     mp = wamira_like.mass_properties()
     assert mp["mass_kg"] == 2200.0 and mp["S_m2"] == 20.0 and mp["b_m"] == 11.0
@@ -232,10 +273,10 @@ def test_spin_trim_in_table1_bands(spin):
     """Table 1 spread (tunnel, FDSM(1), FDSM(2)): alpha 48-50 deg, Om* 0.28-0.34,
     V 44-46 m/s, beta -4..-5 deg (plus 0.5 deg for FDSM(2)'s -5.14), Rs 1-1.5 m."""
     assert spin["success"] and spin["residual"] < 1e-8
-    assert 48.0 <= np.degrees(spin["alpha_rad"]) <= 50.0
+    assert 48.0 <= rad2deg(spin["alpha_rad"]) <= 50.0
     assert 0.28 <= spin["omega_star"] <= 0.345
     assert 44.0 <= spin["V_mps"] <= 46.0
-    assert -5.5 <= np.degrees(spin["beta_rad"]) <= -4.0
+    assert -5.5 <= rad2deg(spin["beta_rad"]) <= -4.0
     assert 0.95 <= spin["Rs_m"] <= 1.5
     assert spin["Omega_radps"] > 0 and spin["r_radps"] > 0 and spin["p_radps"] > 0
 
@@ -252,28 +293,28 @@ def test_spin_trim_is_stable_and_self_consistent(spin, params):
     m = wamira_like.mass_properties()["mass_kg"]
     D = 0.5 * spin["rho_kgpm3"] * spin["V_mps"] ** 2 * params.S_m2 * spin["CD"]
     assert abs(D - m * calibration.G0 * np.cos(spin["sigma_rad"])) < 1e-3 * m * calibration.G0
-    assert abs(np.degrees(spin["theta_rad"] - (spin["alpha_rad"] - np.pi / 2))) < 3.0
+    assert abs(rad2deg(spin["theta_rad"] - (spin["alpha_rad"] - np.pi / 2))) < 3.0
 
 
 def test_glide_trim(params):
     """90 kt TAS, 10 000 ft, zero thrust: alpha 7-9.5 deg, gamma -8..-5.5 deg, small
     up-elevator, and the asymmetry needs small (|.| < 4 deg) lateral control offsets."""
-    g = calibration.glide_trim(params, 90 * calibration.KT, 10000 * 0.3048)
+    g = calibration.glide_trim(params, 90 * calibration.KT, 10000 * FT)
     assert g["success"]
-    assert 7.0 <= np.degrees(g["alpha_rad"]) <= 9.5
-    assert -8.0 <= np.degrees(g["gamma_rad"]) <= -5.5
-    assert -6.0 <= np.degrees(g["de_rad"]) <= 0.0
-    assert 0.5 <= abs(np.degrees(g["dr_rad"])) <= 4.0
-    assert 0.5 <= abs(np.degrees(g["da_rad"])) <= 4.0
+    assert 7.0 <= rad2deg(g["alpha_rad"]) <= 9.5
+    assert -8.0 <= rad2deg(g["gamma_rad"]) <= -5.5
+    assert -6.0 <= rad2deg(g["de_rad"]) <= 0.0
+    assert 0.5 <= abs(rad2deg(g["dr_rad"])) <= 4.0
+    assert 0.5 <= abs(rad2deg(g["da_rad"])) <= 4.0
     # with the asymmetry removed the glide is symmetric
-    gs = calibration.glide_trim(params.symmetric(), 90 * calibration.KT, 10000 * 0.3048)
+    gs = calibration.glide_trim(params.symmetric(), 90 * calibration.KT, 10000 * FT)
     assert max(abs(gs["da_rad"]), abs(gs["dr_rad"]), abs(gs["beta_rad"])) < 1e-8
 
 
 def test_port_spin_mirrors_starboard_spin_when_symmetric(sym):
     """With the asymmetry removed, full port rudder gives the mirror image of the starboard
     spin: same alpha, V, theta; opposite beta, Omega, phi."""
-    alt = 10000 * 0.3048
+    alt = 10000 * FT
     stbd = calibration.spin_trim(sym, R(-25), R(-25), 0.0, alt)
     port = calibration.spin_trim(sym, R(-25), R(25), 0.0, alt,
                                  guess=stbd["x"] * np.array([1, 1, -1, -1, 1, -1]))

@@ -1,5 +1,6 @@
 """One test per kind of bad table file: each error names the file, the table and the problem."""
 
+import dataclasses
 import re
 import shutil
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 
 from spin_ocp.aerodata.database import AeroDatabase, load_database, write_database
-from spin_ocp.aerodata.tables import FORCE_MOMENT, read_block, write_block
+from spin_ocp.aerodata.tables import DAMPING_FULL, FORCE_MOMENT, config_tag, read_block, write_block
 from spin_ocp.errors import TableError
 from spin_ocp.units import DEG
 
@@ -150,13 +151,15 @@ def test_single_breakpoint(tmp_path):
 
 
 # ------------------------------------------------------------------ data base folders
-def small_db():
-    de, dr, be = (np.array([-25.0, 0.0]) * DEG, np.array([-25.0, 25.0]) * DEG, np.array([-10.0, 0.0]) * DEG)
+def small_db(de_deg=(-25.0, 0.0, 23.0), da_deg=(-18.0, 0.0, 18.0)):
+    de = np.array(de_deg) * DEG
+    dr, be = np.array([-25.0, 0.0, 25.0]) * DEG, np.array([-10.0, 0.0, 10.0]) * DEG
     rng = np.random.default_rng(0)
-    base = rng.normal(size=(2, 2, 2, 3, 3, 6))
-    ail = np.concatenate([np.zeros((1, 3, 3, 6)), rng.normal(size=(1, 3, 3, 6))])
+    base = rng.normal(size=(len(de), 3, 3, 3, 3, 6))
+    ail = rng.normal(size=(len(da_deg), 3, 3, 6))
+    ail[list(da_deg).index(0.0)] = 0.0
     damp = rng.normal(size=(3, 3, 9))
-    return AeroDatabase((de, dr, be, ALPHA, OM), base, (np.array([0.0, 18.0]) * DEG, ALPHA, OM), ail,
+    return AeroDatabase((de, dr, be, ALPHA, OM), base, (np.array(da_deg) * DEG, ALPHA, OM), ail,
                         (ALPHA, OM), damp, True)
 
 
@@ -224,3 +227,82 @@ def test_missing_damping(dbdir):
 
 def test_missing_folder(tmp_path):
     expect_db(tmp_path / "nope", r"folder not found.*tables build", "data base", tmp_path / "nope")
+
+
+# ------------------------------------------------------------------ breakpoint counts (smooth splines need 3)
+def test_single_da_breakpoint_is_refused(tmp_path):
+    folder = tmp_path / "processed"
+    write_database(folder, small_db(da_deg=(0.0,)), "no aileron data")
+    msg = expect_db(folder, r"axis 'da' has 1 breakpoint \(0 deg\).*at least 3", "aileron", folder)
+    assert "aileron_da+00.csv" in msg and "3 or more da breakpoints" in msg  # what to try
+
+
+def test_two_breakpoint_control_axis_is_refused(tmp_path):
+    folder = tmp_path / "processed"
+    write_database(folder, small_db(de_deg=(-25.0, 0.0)), "two elevator breakpoints")
+    expect_db(folder, r"axis 'de' has 2 breakpoints \(-25, 0 deg\).*at least 3", "base", folder)
+
+
+def test_two_breakpoint_da_axis_is_refused(tmp_path):
+    folder = tmp_path / "processed"
+    write_database(folder, small_db(da_deg=(0.0, 18.0)), "two aileron breakpoints")
+    expect_db(folder, r"axis 'da' has 2 breakpoints", "aileron", folder)
+
+
+def test_two_breakpoint_grid_axis_is_refused(dbdir):
+    p = dbdir / "damping.csv"
+    edit(p, lambda ls: [ln for ln in ls if not ln.split(",")[0] == "20"])  # alpha 0, 10 only
+    expect_db(dbdir, r"axis 'alpha' has 2 breakpoints \(0, 10 deg\)", "damping", p)
+
+
+def test_build_interpolant_refuses_short_axis_with_table_error():
+    from spin_ocp.aerodata.interpolants import build_interpolant
+
+    bps = [np.array([0.0, 18.0]) * DEG, ALPHA, OM]
+    with pytest.raises(TableError) as e:
+        build_interpolant("dC_da", ("da", "alpha", "omega_star"), bps, np.zeros((2, 3, 3, 6)), FORCE_MOMENT,
+                          source="some/folder")
+    msg = str(e.value)
+    assert "some/folder" in msg and "table 'dC_da'" in msg and "['da']" in msg and "at least 3" in msg
+    with pytest.raises(TableError, match="interpolant 'x'"):
+        build_interpolant("x", ("da", "alpha", "omega_star"), bps, np.zeros((2, 3, 3, 6)), FORCE_MOMENT, pad=False)
+
+
+# ------------------------------------------------------------------ damping columns
+def test_partial_off_diagonal_damping_is_refused(dbdir):
+    p = dbdir / "damping.csv"
+    edit(p, lambda ls: _drop_column(_drop_column(ls, "Cmr"), "Cnq"))
+    msg = expect_db(dbdir, r"some off-diagonal damping terms are given", "damping", p)
+    assert "'Cmr'" in msg and "'Cnq'" in msg
+
+
+def test_diagonal_only_damping_reads_as_not_full(tmp_path):
+    folder = tmp_path / "processed"
+    db = dataclasses.replace(small_db(), damping_full=False)
+    write_database(folder, db, "diagonal damping")
+    back = load_database(folder)
+    assert not back.damping_full
+    off = [k for k, c in enumerate(DAMPING_FULL) if c not in ("Clp", "Cmq", "Cnr")]
+    assert np.all(back.damping[..., off] == 0.0)
+
+
+# ------------------------------------------------------------------ file names
+def test_config_tag_keeps_whole_degrees_and_is_lossless_otherwise():
+    assert [config_tag(v) for v in (0.0, -0.0, 18.0, -25.0, 2.5, 3.0, -2.25, 12.75)] == \
+        ["+00", "+00", "+18", "-25", "+02.5", "+03", "-02.25", "+12.75"]
+
+
+def test_fractional_breakpoints_get_distinct_files(tmp_path):
+    folder = tmp_path / "processed"
+    write_database(folder, small_db(de_deg=(-25.0, 2.5, 3.0)), "fractional elevator")
+    assert (folder / "base_de+02.5_dr+00_beta+00.csv").exists()
+    assert (folder / "base_de+03_dr+00_beta+00.csv").exists()
+    back = load_database(folder)
+    assert np.allclose(back.base_breakpoints[0] / DEG, [-25.0, 2.5, 3.0])
+
+
+def test_colliding_file_names_are_refused_before_writing(tmp_path):
+    folder = tmp_path / "processed"
+    with pytest.raises(TableError, match="same file name 'base_de\\+02.5_dr-25_beta-10.csv'"):
+        write_database(folder, small_db(de_deg=(-25.0, 2.5, 2.5 + 1e-12)), "colliding")
+    assert not folder.exists() or not any(folder.iterdir())

@@ -28,7 +28,9 @@ import casadi as ca
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
+from ..errors import TableError
 from ..units import DEG
+from .tables import MIN_BREAKPOINTS
 
 #: axis -> (pad offsets beyond each edge, saturation distance L), SI units
 PADDING = {
@@ -113,8 +115,12 @@ class TableInterpolant:
         return np.asarray(self(*[float(v) for v in inputs]), float).ravel()
 
 
-def build_interpolant(name, axes, breakpoints, values, outputs, pad=True):
-    """Build a :class:`TableInterpolant` from a grid of values of shape (*sizes, n_outputs)."""
+def build_interpolant(name, axes, breakpoints, values, outputs, pad=True, source=None):
+    """Build a :class:`TableInterpolant` from a grid of values of shape (*sizes, n_outputs).
+
+    Raises :class:`~spin_ocp.errors.TableError` (naming ``source``, e.g. the data base folder,
+    if given) when an axis has fewer than ``MIN_BREAKPOINTS`` breakpoints.
+    """
     bps, vals = [np.asarray(b, float) for b in breakpoints], np.asarray(values, float)
     data_bps = tuple(bps)
     if pad:
@@ -122,10 +128,14 @@ def build_interpolant(name, axes, breakpoints, values, outputs, pad=True):
             if a in PADDING:
                 offsets, length = PADDING[a]
                 bps[ax], vals = pad_axis(bps[ax], vals, ax, offsets, length)
+    short = [(a, len(b)) for a, b in zip(axes, bps) if len(b) < MIN_BREAKPOINTS]
+    if short:
+        raise TableError(source or f"interpolant '{name}'", name,
+                         f"axis/axes {[a for a, _ in short]} have {[n for _, n in short]} breakpoint(s); "
+                         f"a smooth (degree >= 2) spline needs at least {MIN_BREAKPOINTS} on every "
+                         f"axis (sizes {dict(zip(axes, (len(b) for b in bps)))})",
+                         "add breakpoints to the table (load_database checks this on reading)")
     degrees = tuple(3 if len(b) >= 4 else 2 for b in bps)
-    if any(len(b) < 3 for b in bps):
-        raise ValueError(f"table '{name}': every axis needs at least 3 breakpoints for a smooth "
-                         f"(degree >= 2) spline; sizes {[len(b) for b in bps]}")
     knots, coeffs = spline_coefficients(bps, vals, degrees)
     m = vals.shape[-1]
     x = ca.MX.sym("x", len(axes))

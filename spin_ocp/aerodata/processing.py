@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
+import tempfile
 import tomllib
 from pathlib import Path
 
@@ -337,22 +339,37 @@ def build_tables(aircraft_folder, force=False, progress=print, positive_beta="ma
         raise TableError(clash[0], "tables build", f"{len(clash)} file(s) would be overwritten "
                          f"(in {sorted({str(p.parent) for p in clash})})",
                          "pass --force (force=True) to regenerate them")
+    # Process first, delete and write after: a failing run leaves the existing tables in place.
+    if generate:
+        from ..synthetic.wamira_like import write_raw_runs
+
+        staging = Path(tempfile.mkdtemp(prefix=".raw-", dir=folder))
+        try:
+            progress(f"generating synthetic raw runs (staged in {staging})")
+            write_raw_runs(staging)
+            progress(f"processing {raw} (report section 3.3)")
+            db, report = process(staging, positive_beta=positive_beta)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+    else:
+        if not raw.is_dir():
+            raise TableError(raw, RAW_TABLE, "raw folder not found",
+                             "only the synthetic wamira_like aircraft can generate its raw runs; "
+                             "put the measured runs in raw/")
+        progress(f"processing {raw} (report section 3.3)")
+        db, report = process(raw, positive_beta=positive_beta)
+    report = {**report, "raw_folder": str(raw)}
+    db = dataclasses.replace(db, source=str(raw), notes={**db.notes, "report": report})
     for p in clash:
         p.unlink()
     written = []
     if generate:
-        from ..synthetic.wamira_like import write_raw_runs
-
         raw.mkdir(parents=True, exist_ok=True)
-        progress(f"generating synthetic raw runs in {raw}")
-        write_raw_runs(raw)
-        written += sorted(raw.glob("*.csv"))
-    elif not raw.is_dir():
-        raise TableError(raw, RAW_TABLE, "raw folder not found",
-                         "only the synthetic wamira_like aircraft can generate its raw runs; "
-                         "put the measured runs in raw/")
-    progress(f"processing {raw} (report section 3.3)")
-    db, report = process(raw, positive_beta=positive_beta)
+        for p in sorted(staging.glob("*.csv")):
+            written.append(Path(shutil.move(str(p), str(raw / p.name))))
+        shutil.rmtree(staging, ignore_errors=True)
+        progress(f"wrote synthetic raw runs in {raw}")
     statement = " ".join(meta["statement"].split())
     comment = (f"{statement}\nprocessed data base (report section 3.3) from {raw.name}/ by "
                f"spin_ocp.aerodata.processing; positive_beta={positive_beta}")

@@ -13,14 +13,13 @@ Reading converts degrees to radians (the only unit conversion happens here and i
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import TableError
-from ..units import DEG
+from ..units import DEG, rad2deg
 
 #: physical quantity -> {unit suffix: factor to SI}
 AXIS_UNITS = {
@@ -35,6 +34,51 @@ FORCE_MOMENT = ("Cx", "Cy", "Cz", "Cl", "Cm", "Cn")
 DAMPING_FULL = ("Clp", "Clq", "Clr", "Cmp", "Cmq", "Cmr", "Cnp", "Cnq", "Cnr")
 COEFFICIENTS = FORCE_MOMENT + DAMPING_FULL
 GRID_AXES = ("alpha", "omega_star")
+#: fewest breakpoints of any axis of a processed table (the smooth spline needs degree >= 2)
+MIN_BREAKPOINTS = 3
+#: decimals of degrees kept in file names (:func:`config_tag`)
+NAME_DECIMALS = 6
+
+
+def config_tag(value_deg):
+    """File-name tag of a configuration value in degrees, e.g. ``+18``, ``-05``, ``+02.5``.
+
+    Whole degrees keep the historical two-digit form (``{:+03.0f}``); any other value is written
+    in full to ``NAME_DECIMALS`` decimals (1e-6 deg, the resolution of the processed configuration
+    keys, which carry ~1e-8 deg of rounding noise), so that 2.5 and 3 deg do not share a name.
+    Values closer than that give one name: writers check names are unique (:func:`check_unique_names`).
+    """
+    v = round(float(value_deg), NAME_DECIMALS) + 0.0
+    if v == round(v):
+        return f"{int(round(v)):+03d}"
+    whole, _, frac = np.format_float_positional(abs(v), trim="-").partition(".")
+    return ("-" if v < 0 else "+") + whole.zfill(2) + "." + frac
+
+
+def check_unique_names(paths, what):
+    """Raise :class:`TableError` if two blocks about to be written share a file name."""
+    seen = set()
+    for p in paths:
+        p = Path(p)
+        if p.name in seen:
+            raise TableError(p, what, f"two blocks would be written to the same file name '{p.name}'",
+                             "configuration breakpoints must give distinct file names; nothing was written")
+        seen.add(p.name)
+    return paths
+
+
+def check_breakpoints(path, table, axes, breakpoints, hint=""):
+    """Raise :class:`TableError` if any axis of a table has fewer than ``MIN_BREAKPOINTS``."""
+    for a, bp in zip(axes, breakpoints):
+        n = len(bp)
+        if n < MIN_BREAKPOINTS:
+            shown = ", ".join(f"{v:g}" for v in (np.asarray(bp) if a == "omega_star" else rad2deg(np.asarray(bp))))
+            unit = "" if a == "omega_star" else " deg"
+            raise TableError(path, table, f"axis '{a}' has {n} breakpoint{'s' if n != 1 else ''} "
+                             f"({shown}{unit}); the smooth (degree >= 2) spline needs at least "
+                             f"{MIN_BREAKPOINTS}",
+                             hint or f"add blocks/rows so that '{a}' has {MIN_BREAKPOINTS} or more "
+                             "breakpoints covering the aircraft's range")
 
 
 @dataclass(frozen=True)
@@ -166,7 +210,7 @@ def _check_grid_order(alpha_col, om_col, path, table, linenos=None):
         i = int(np.argmax(da < 0))
         where = f"line {linenos[i + 1]}" if linenos else f"data row {i + 2}"
         raise TableError(path, table, f"alpha breakpoints not monotonic at {where} "
-                         f"({math.degrees(alpha_col[i]):g} then {math.degrees(alpha_col[i + 1]):g} deg)",
+                         f"({rad2deg(alpha_col[i]):g} then {rad2deg(alpha_col[i + 1]):g} deg)",
                          "sort rows by alpha, then omega_star")
     starts = np.concatenate([[0], np.nonzero(da > 0)[0] + 1, [len(alpha_col)]])
     segments = []
@@ -175,19 +219,19 @@ def _check_grid_order(alpha_col, om_col, path, table, linenos=None):
         d = np.diff(seg)
         if np.any(d == 0):
             raise TableError(path, table, f"repeated omega_star breakpoint {seg[np.argmax(d == 0)]:g} "
-                             f"at alpha {math.degrees(alpha_col[s]):g} deg")
+                             f"at alpha {rad2deg(alpha_col[s]):g} deg")
         if np.any(d < 0) and len(np.unique(seg)) < len(seg):
-            raise TableError(path, table, f"repeated alpha breakpoint {math.degrees(alpha_col[s]):g} deg "
+            raise TableError(path, table, f"repeated alpha breakpoint {rad2deg(alpha_col[s]):g} deg "
                              "(its rows appear more than once)", "each (alpha, omega_star) pair exactly once")
         if np.any(d < 0):
             raise TableError(path, table, f"omega_star breakpoints not monotonic at alpha "
-                             f"{math.degrees(alpha_col[s]):g} deg", "sort rows by alpha, then omega_star")
+                             f"{rad2deg(alpha_col[s]):g} deg", "sort rows by alpha, then omega_star")
         segments.append((alpha_col[s], seg))
     every = np.unique(np.round(om_col, 12))
     for a, seg in segments:
         lacking = [w for w in every if not np.any(np.abs(seg - w) <= 1e-12)]
         if lacking:
-            raise TableError(path, table, f"wrong shape: no row for alpha {math.degrees(a):g} deg, "
+            raise TableError(path, table, f"wrong shape: no row for alpha {rad2deg(a):g} deg, "
                              f"omega_star {', '.join(f'{w:g}' for w in lacking)}",
                              "every alpha needs a row at every omega_star breakpoint of the table")
 
@@ -245,12 +289,9 @@ def assemble(blocks, axes, coefficients, what):
         seen[idx] = b.path
         arr[idx] = np.stack([b.values[c] for c in coefficients], axis=-1)
     if len(seen) != int(np.prod(sizes)):
-        absent = [tuple(round(float(np.degrees(bp[i])), 6) for bp, i in zip(bps, idx))
+        absent = [tuple(round(float(rad2deg(bp[i])), 6) for bp, i in zip(bps, idx))
                   for idx in np.ndindex(*sizes) if idx not in seen]
         raise TableError(where, what, f"missing block(s) for {axes} (deg) = {absent[:4]}"
                          + (" ..." if len(absent) > 4 else ""),
                          "the data base needs every combination of its configuration breakpoints")
-    for a, bp in zip(axes, bps):
-        if len(bp) < 2 and a != "da":
-            raise TableError(where, what, f"axis '{a}' has a single breakpoint")
     return bps + [ref.alpha, ref.omega_star], arr

@@ -1,4 +1,4 @@
-"""``spin-ocp tables build AIRCRAFT [--force]`` and ``spin-ocp tables plot AIRCRAFT --out DIR``."""
+"""``spin-ocp tables build AIRCRAFT [--force]`` and ``spin-ocp tables plot AIRCRAFT --out DIR [--force]``."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ def add_parser(subparsers):
     q = sub.add_parser("plot", help="draw the processed data base (PNG)")
     q.add_argument("aircraft", metavar="AIRCRAFT", help="shipped aircraft name or folder with aircraft.toml")
     q.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNGs")
+    q.add_argument("--force", action="store_true", help="overwrite PNGs already in --out")
     q.set_defaults(func=cmd_plot)
     return p
 
@@ -33,15 +34,13 @@ def cmd_build(args):
 
 
 def plot_label(aircraft):
-    """Provenance label of an aircraft's figures."""
-    if aircraft.synthetic and "wamira" in aircraft.name.lower():
-        return f"{aircraft.title}: SYNTHETIC data (not Wamira)"
+    """Provenance label of an aircraft's figures: its :attr:`~spin_ocp.aircraft.Aircraft.label`."""
     return aircraft.label
 
 
 def cmd_plot(args):
+    from .. import load_aircraft
     from ..aerodata.processing import attach_raw_evidence
-    from ..aircraft import load_aircraft
     from ..plots.tables import plot_tables
 
     ac = load_aircraft(args.aircraft)
@@ -49,6 +48,6 @@ def cmd_plot(args):
     raw = ac.folder / "raw"
     if raw.is_dir():  # measured-vs-mapped beta > 0 blocks and aileron pairs come from the raw runs
         db = attach_raw_evidence(db, raw)
-    for p in plot_tables(db, args.out, plot_label(ac)):
+    for p in plot_tables(db, args.out, plot_label(ac), force=getattr(args, "force", False)):
         print(p)
     return 0

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..aerodata.tables import DAMPING_FULL, FORCE_MOMENT
-from ..units import DEG
+from ..aerodata.tables import DAMPING_FULL, FORCE_MOMENT, config_tag
+from ..units import DEG, rad2deg
+from .style import new_figure, save
 
-DPI = 110
 CONFIGS_DEG = ((-25.0, -25.0), (0.0, 0.0), (-25.0, 25.0), (23.0, -25.0))
 ALPHA_SHOW_DEG = (0.0, 20.0, 40.0, 50.0, 60.0, 90.0)
 OMEGA_SHOW = (-0.6, -0.3, 0.0, 0.3, 0.6)
@@ -44,59 +44,62 @@ def _index(bp, value):
     return i if abs(bp[i] - value) < 1e-6 else None
 
 
-def _figure(plt, nrows, ncols, title, label, size=(13.0, 7.6)):
-    fig, axes = plt.subplots(nrows, ncols, figsize=size, squeeze=False)
+def _figure(nrows, ncols, title, label, size=(13.0, 7.6)):
+    fig = new_figure(*size)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
     fig.suptitle(f"{title}\n{label}", fontsize=11)
     return fig, axes
 
 
-def _finish(fig, path, plt, caption=None, right=0.83):
+def _finish(fig, path, caption=None, right=0.83):
     if caption:
         fig.text(0.5, 0.005, caption, ha="center", va="bottom", fontsize=8, color="0.3")
     fig.tight_layout(rect=(0, 0.03 if caption else 0, right, 1))
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path)
 
 
-def _alpha_colours(plt, n):
-    cmap = plt.get_cmap("viridis")
+def _cmap(name):
+    import matplotlib
+
+    return matplotlib.colormaps[name]
+
+
+def _alpha_colours(n):
+    cmap = _cmap("viridis")
     return [cmap(x) for x in np.linspace(0.0, 0.9, n)]
 
 
-def _headless():
-    """The three pyplot calls used here, on bare ``Figure`` objects: no pyplot state, no GUI
-    backend, nothing global touched (the figures render with Agg when saved)."""
-    import matplotlib
-    from matplotlib.figure import Figure
-
-    class _Plt:
-        @staticmethod
-        def subplots(nrows, ncols, figsize, squeeze=True):
-            fig = Figure(figsize=figsize)
-            return fig, fig.subplots(nrows, ncols, squeeze=squeeze)
-
-        @staticmethod
-        def close(fig):
-            fig.clear()
-
-        @staticmethod
-        def get_cmap(name):
-            return matplotlib.colormaps[name]
-
-    return _Plt
+def figure_names(database):
+    """File names :func:`plot_tables` writes for ``database`` (for an output clash check)."""
+    de, dr = database.base_breakpoints[:2]
+    names = [f"base_de{config_tag(de_d)}_dr{config_tag(dr_d)}.png" for de_d, dr_d in CONFIGS_DEG
+             if _index(de, de_d * DEG) is not None and _index(dr, dr_d * DEG) is not None]
+    blocks = (database.notes or {}).get("beta_positive_blocks") or {}
+    names += [f"beta_plus_measured_vs_mapped_{_beta_tag(k)}.png" for k in sorted(blocks)]
+    if any(abs(d) > 1e-12 for d in database.aileron_breakpoints[0]):
+        names.append("aileron_increments.png")
+    return names + ["damping.png"]
 
 
-def plot_tables(database, out_dir, label) -> list[Path]:
-    """Draw the data base figures into ``out_dir`` (created); return the PNG paths."""
-    plt = _headless()
+def _beta_tag(key):
+    bde, bdr, bb = key
+    return f"de{config_tag(rad2deg(bde))}_dr{config_tag(rad2deg(bdr))}_beta{config_tag(rad2deg(bb))}"
+
+
+def plot_tables(database, out_dir, label, force=False) -> list[Path]:
+    """Draw the data base figures into ``out_dir``; return the PNG paths.
+
+    Refuses (:class:`spin_ocp.results.OutputExistsError`) if ``out_dir`` already holds any of
+    the figures (:func:`figure_names`) unless ``force``.
+    """
     from matplotlib.lines import Line2D
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from ..results import output_dir
+
+    out = output_dir(out_dir, figure_names(database), force)
     de, dr, beta, alpha, om = database.base_breakpoints
     ia = _nearest_indices(alpha, np.array(ALPHA_SHOW_DEG) * DEG)
-    colours = _alpha_colours(plt, len(ia))
+    colours = _alpha_colours(len(ia))
     styles = {-1: ("--", "beta < 0"), 0: ("-", "beta = 0"), 1: (":", "beta > 0")}
     paths = []
 
@@ -111,7 +114,7 @@ def plot_tables(database, out_dir, label) -> list[Path]:
         i, j = _index(de, de_d * DEG), _index(dr, dr_d * DEG)
         if i is None or j is None:
             continue
-        fig, axes = _figure(plt, 2, 3, f"Rotary-balance base blocks, de = {de_d:g} deg, dr = {dr_d:g} deg, "
+        fig, axes = _figure(2, 3, f"Rotary-balance base blocks, de = {de_d:g} deg, dr = {dr_d:g} deg, "
                             "da = 0", label)
         for n, c in enumerate(FORCE_MOMENT):
             ax = axes.flat[n]
@@ -131,13 +134,13 @@ def plot_tables(database, out_dir, label) -> list[Path]:
         if rep:
             cap.append("beta > 0 by spin symmetry from the mirrored rudder at -beta, -Omega*"
                        + (" (measured where chosen)" if rep.get("positive_beta") == "measured" else ""))
-        name = f"base_de{de_d:+03.0f}_dr{dr_d:+03.0f}.png"
-        paths.append(_finish(fig, out / name, plt, caption="; ".join(cap) or None))
+        name = f"base_de{config_tag(de_d)}_dr{config_tag(dr_d)}.png"
+        paths.append(_finish(fig, out / name, caption="; ".join(cap) or None))
 
     # 2. measured vs mapped beta > 0, all-zero configuration
     blocks = (database.notes or {}).get("beta_positive_blocks") or {}
     for (bde, bdr, bb), pair in sorted(blocks.items()):
-        fig, axes = _figure(plt, 2, 3, f"beta = {bb / DEG:+g} deg, de = {bde / DEG:g}, dr = {bdr / DEG:g}, "
+        fig, axes = _figure(2, 3, f"beta = {bb / DEG:+g} deg, de = {bde / DEG:g}, dr = {bdr / DEG:g}, "
                             "da = 0: measured vs spin-symmetry mapped", label)
         chosen = (database.notes.get("report") or {}).get("positive_beta", "mapped")
         for n, c in enumerate(FORCE_MOMENT):
@@ -152,8 +155,8 @@ def plot_tables(database, out_dir, label) -> list[Path]:
         alpha_legend(axes.flat[0], [Line2D([], [], color="k", ls="-", label="mapped (beta < 0, -Omega*)"),
                                     Line2D([], [], color="k", ls="none", marker="o", mfc="none",
                                            label="measured")])
-        tag = f"de{bde / DEG:+03.0f}_dr{bdr / DEG:+03.0f}_beta{bb / DEG:+03.0f}"
-        paths.append(_finish(fig, out / f"beta_plus_measured_vs_mapped_{tag}.png", plt,
+        tag = _beta_tag((bde, bdr, bb))
+        paths.append(_finish(fig, out / f"beta_plus_measured_vs_mapped_{tag}.png",
                              caption=f"data base uses the {chosen} block; mapping: C_lon(+beta, Omega*) = "
                                      "C_lon(-dr, -beta, -Omega*), C_lat = -C_lat(...)"))
 
@@ -162,7 +165,7 @@ def plot_tables(database, out_dir, label) -> list[Path]:
     ia2 = _nearest_indices(a_al, np.array(ALPHA_SHOW_DEG) * DEG)
     nz = [m for m in range(len(da)) if abs(da[m]) > 1e-12]
     if nz:
-        fig, axes = _figure(plt, 2, 3, "Aileron increment blocks dC(da) (beta = 0, averaged over (de, dr))",
+        fig, axes = _figure(2, 3, "Aileron increment blocks dC(da) (beta = 0, averaged over (de, dr))",
                             label)
         da_styles = ["--", "-", "-.", ":"]
         spread = ((database.notes or {}).get("report") or {}).get("aileron_pair_spread_max_abs", {})
@@ -179,7 +182,7 @@ def plot_tables(database, out_dir, label) -> list[Path]:
             ax.grid(alpha=0.3)
         alpha_legend(axes.flat[0], [Line2D([], [], color="k", ls=da_styles[s % 4], label=f"da {da[m] / DEG:+g} deg")
                                     for s, m in enumerate(nz)])
-        paths.append(_finish(fig, out / "aileron_increments.png", plt,
+        paths.append(_finish(fig, out / "aileron_increments.png",
                              caption="dC(da = 0) = 0 by definition; 'pair spread': max difference between "
                                      "the individual (de, dr) increments averaged (coupling evidence)"))
 
@@ -188,9 +191,9 @@ def plot_tables(database, out_dir, label) -> list[Path]:
     io = _nearest_indices(o_d, np.array(OMEGA_SHOW))
     # Clp, Cmq, Cnr are even in Omega*: +Omega* as lines, -Omega* as crosses on top of them
     io = [w for w in io if o_d[w] >= -1e-12]
-    cmap = plt.get_cmap("plasma")
+    cmap = _cmap("plasma")
     ocol = [cmap(x) for x in np.linspace(0.0, 0.8, len(io))]
-    fig, axes = _figure(plt, 1, 3, "Small-disturbance damping derivatives against alpha", label,
+    fig, axes = _figure(1, 3, "Small-disturbance damping derivatives against alpha", label,
                         size=(13.0, 4.6))
     for n, c in enumerate(("Clp", "Cmq", "Cnr")):
         ax = axes.flat[n]
@@ -205,6 +208,6 @@ def plot_tables(database, out_dir, label) -> list[Path]:
         ax.set_xlabel("alpha (deg)")
         ax.grid(alpha=0.3)
     axes.flat[0].legend(fontsize=8)
-    paths.append(_finish(fig, out / "damping.png", plt, right=1.0,
+    paths.append(_finish(fig, out / "damping.png", right=1.0,
                          caption="per unit p0 b/2V, q0 cbar/2V, r0 b/2V (disturbance rates about the rotary motion)"))
     return paths

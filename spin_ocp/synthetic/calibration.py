@@ -17,14 +17,13 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..atmosphere import density
+from ..units import FT, G0, KT, deg2rad, rad2deg
 from .strip_model import StripParameters, body_coefficients
 
 __all__ = ["isa_density", "spin_trim", "glide_trim", "rigid_body_rhs", "linearise",
            "SPIN_TARGET", "GLIDE_TARGET", "main"]
 
-G0 = 9.80665
-FT = 0.3048
-KT = 1852.0 / 3600.0
 
 #: Table 1 of the report, FDSM(2) full trim, and the tunnel (Ref. 5) numbers.
 SPIN_TARGET = {"alpha_deg": (48.0, 50.0), "omega_star": (0.28, 0.34), "V_mps": (44.0, 46.0),
@@ -36,9 +35,8 @@ GLIDE_TARGET = {"alpha_deg": 8.2, "gamma_deg": -6.7, "de_deg": -2.6, "dr_deg": 1
 
 
 def isa_density(altitude_m: float) -> float:
-    """ISA troposphere density (kg/m^3)."""
-    T = 288.15 - 0.0065 * altitude_m
-    return 1.225 * (T / 288.15) ** 4.255876
+    """ISA troposphere density (kg/m^3): ``spin_ocp.atmosphere.density`` (shared, not re-derived)."""
+    return float(density(altitude_m))
 
 
 def _mass():
@@ -122,7 +120,7 @@ def linearise(state, params, de, dr, da, rho, mp=None, rel_step=1e-6):
     return J, np.linalg.eigvals(J)
 
 
-def _spin_guesses(de, dr, da, sign):
+def _spin_guesses(params, de, dr, da, sign):
     """Generic starts: flat spins near V 45 m/s, steep ones near 80 m/s (several seeds, as
     the strip model has several modes; the unstable ones are hit less often)."""
     out = []
@@ -130,9 +128,9 @@ def _spin_guesses(de, dr, da, sign):
              (60, 45, 0.32, 4), (70, 45, 0.32, 4), (25, 80, 0.32, 4), (30, 80, 0.25, 5),
              (33, 80, 0.25, 5), (36, 80, 0.25, 5)]
     for a, V, om, b in seeds:
-        Om = sign * om * 2 * V / 11.0
-        out.append(np.array([V, np.radians(a), np.radians(-sign * b), Om,
-                             np.radians(a - 90.0), np.radians(-sign * 2.0)]))
+        Om = sign * om * 2 * V / params.b_m
+        out.append(np.array([V, deg2rad(a), deg2rad(-sign * b), Om,
+                             deg2rad(a - 90.0), deg2rad(-sign * 2.0)]))
     return out
 
 
@@ -154,7 +152,7 @@ def spin_trim(params: StripParameters, de, dr, da, altitude_m, guess=None, sign=
     if sign is None:
         sign = -np.sign(dr) if dr != 0 else 1.0
     starts = [np.asarray(guess, float)] if guess is not None else []
-    starts += _spin_guesses(de, dr, da, sign)
+    starts += _spin_guesses(params, de, dr, da, sign)
     lo = np.array([5.0, -np.pi / 2, -np.pi / 3, -20.0, -np.pi / 2 + 1e-3, -np.pi / 2])
     hi = np.array([300.0, np.pi / 2, np.pi / 3, 20.0, np.pi / 2 - 1e-3, np.pi / 2])
     if sign > 0:
@@ -246,7 +244,7 @@ def glide_trim(params: StripParameters, V_mps, altitude_m, guess=None):
     mp = _mass()
     rho = isa_density(altitude_m)
     x0 = np.array([0.14, 0.03, -0.05, 0.0, 0.0, 0.0]) if guess is None else np.asarray(guess)
-    lim = np.radians([40, 60, 30, 25, 30, 20])
+    lim = deg2rad(np.array([40.0, 60.0, 30.0, 25.0, 30.0, 20.0]))
     sol = least_squares(_glide_residual, x0, bounds=(-lim, lim), xtol=1e-15, ftol=1e-15,
                         gtol=1e-15, args=(params, V_mps, rho, mp))
     alpha, theta, de, da, dr, beta = sol.x
@@ -265,7 +263,7 @@ def glide_trim(params: StripParameters, V_mps, altitude_m, guess=None):
 
 
 def _fmt_spin(r):
-    d = np.degrees
+    d = rad2deg
     return (f"alpha {d(r['alpha_rad']):6.2f} deg  Om* {r['omega_star']:.3f}  "
             f"V {r['V_mps']:5.1f} m/s  "
             f"beta {d(r['beta_rad']):6.2f} deg  Rs {r['Rs_m']:.2f} m  phi {d(r['phi_rad']):6.2f}  "
@@ -277,7 +275,7 @@ def sensitivity(params, names=("ct_sep_amp", "fuse_cd_lateral"), frac=0.10,
                 altitude_m=10000 * FT):
     """Spin alpha for +-frac of each named parameter (d_e = d_r = -25 deg, d_a = 0)."""
     out = {}
-    de = dr = np.radians(-25.0)
+    de = dr = deg2rad(-25.0)
     base = spin_trim(params, de, dr, 0.0, altitude_m)
     for n in names:
         row = {}
@@ -286,8 +284,8 @@ def sensitivity(params, names=("ct_sep_amp", "fuse_cd_lateral"), frac=0.10,
             modes = spin_trim(p2, de, dr, 0.0, altitude_m, all_modes=True)
             if modes:
                 best = min(modes, key=lambda m: abs(m["alpha_rad"] - base["alpha_rad"]))
-                row[s] = (np.degrees(best["alpha_rad"]), best["stable"],
-                          [round(float(np.degrees(m["alpha_rad"])), 1) for m in modes])
+                row[s] = (rad2deg(best["alpha_rad"]), best["stable"],
+                          [round(float(rad2deg(m["alpha_rad"])), 1) for m in modes])
             else:
                 row[s] = (np.nan, False, [])
         out[n] = row
@@ -299,7 +297,7 @@ def main():
 
     params = default_parameters()
     alt = 10000 * FT
-    de = dr = np.radians(-25.0)
+    de = dr = deg2rad(-25.0)
     t0 = time.perf_counter()
     modes = spin_trim(params, de, dr, 0.0, alt, all_modes=True)
     print("SYNTHETIC Wamira-like strip model (spin_ocp.synthetic), 10 000 ft ISA, "
@@ -313,7 +311,7 @@ def main():
     print(f"  target FDSM(2): alpha {t['alpha_deg']} Om* {t['omega_star']} V {t['V_mps']} "
           f"beta {t['beta_deg']} Rs {t['Rs_m']}; tunnel: 48 / 0.28 / 46 / -4 / 1.4")
     g = glide_trim(params, 90 * KT, alt)
-    d = np.degrees
+    d = rad2deg
     print(f"Glide 90 kt TAS: alpha {d(g['alpha_rad']):.2f} gamma {d(g['gamma_rad']):.2f} "
           f"de {d(g['de_rad']):.2f} dr {d(g['dr_rad']):.2f} da {d(g['da_rad']):.2f} "
           f"beta {d(g['beta_rad']):.2f} deg  CL {g['CL']:.3f}  res {g['residual']:.1e}")
