@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..aerodata.tables import check_unique_names, config_tag
+from ..units import deg2rad
 from .strip_model import StripParameters, damping_matrix, rotary_coefficients
 
 __all__ = ["default_parameters", "mass_properties", "ALPHA_DEG", "OMEGA_STAR",
@@ -68,7 +70,9 @@ def mass_properties() -> dict:
 
 
 def run_filename(de, dr, da, beta) -> str:
-    return f"de{de:+03.0f}_dr{dr:+03.0f}_da{da:+03.0f}_beta{beta:+03.0f}.csv"
+    """Raw-run file name of a configuration in degrees: ``de+00_dr-25_da+18_beta-10.csv``;
+    non-integer degrees are written losslessly (``+02.5``), see ``aerodata.tables.config_tag``."""
+    return "de{}_dr{}_da{}_beta{}.csv".format(*(config_tag(v) for v in (de, dr, da, beta)))
 
 
 def _write_csv(path: Path, header, rows):
@@ -86,12 +90,14 @@ def write_raw_runs(directory, params=None) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     a_deg, w_st = np.meshgrid(np.asarray(ALPHA_DEG, float), np.asarray(OMEGA_STAR, float),
                               indexing="ij")
-    A, W = np.radians(a_deg), w_st
+    A, W = deg2rad(a_deg), w_st
+    check_unique_names([directory / run_filename(de, dr, da, beta)
+                        for (de, dr, da), betas in TESTED_CONFIGS.items() for beta in betas], "raw run")
     paths = []
     for (de, dr, da), betas in TESTED_CONFIGS.items():
         for beta in betas:
-            C = rotary_coefficients(params, np.radians(de), np.radians(dr), np.radians(da),
-                                    np.radians(beta), A, W)
+            C = rotary_coefficients(params, deg2rad(de), deg2rad(dr), deg2rad(da),
+                                    deg2rad(beta), A, W)
             n = A.size
             rows = np.column_stack([np.full(n, de, float), np.full(n, dr, float),
                                     np.full(n, da, float), np.full(n, beta, float),
@@ -111,7 +117,7 @@ def full_grid(params=None, de_deg=(-25, 0, 23), dr_deg=(-25, 0, 25), da_deg=(-18
               beta_deg=(-10, 0, 10)) -> np.ndarray:
     """Model on the whole grid: shape (n_de, n_dr, n_da, n_beta, 10, 11, 6)."""
     params = default_parameters() if params is None else params
-    r = np.radians
+    r = deg2rad
     axes = [r(np.asarray(x, float)) for x in (de_deg, dr_deg, da_deg, beta_deg, ALPHA_DEG)]
     de, dr, da, be, al, om = np.meshgrid(*axes, np.asarray(OMEGA_STAR, float), indexing="ij",
                                          sparse=True)
