@@ -204,6 +204,47 @@ def bench_tables(aircraft, out, n_it):
     return res
 
 
+def prepare(aircraft_name="wamira_like", out=None):
+    """Generate and build the C model in ``out`` (a temporary folder if None).
+
+    Returns a dict: aircraft, out (Path), tmp (TemporaryDirectory or None), funs (CasADi
+    Functions), x0, u0, c_file_bytes, generate_s, make_O3_s.
+    """
+    import spin_ocp
+    from spin_ocp import codegen
+
+    aircraft = spin_ocp.load_aircraft(aircraft_name)
+    tmp = None
+    if out is None:
+        tmp = tempfile.TemporaryDirectory(prefix="spin_codegen_bench_")
+        out = Path(tmp.name)
+    else:
+        out = Path(out)
+    t0 = time.perf_counter()
+    codegen.generate_c(aircraft, out, force=True)
+    t_gen = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    codegen.build(out)
+    t_build = time.perf_counter() - t0
+    x0, u0 = codegen.example_initial_state(aircraft)
+    return {"aircraft": aircraft, "out": out, "tmp": tmp, "funs": codegen.build_functions(aircraft),
+            "x0": x0, "u0": u0, "c_file_bytes": (out / codegen.C_FILE).stat().st_size,
+            "generate_s": t_gen, "make_O3_s": t_build}
+
+
+def measure_steps(ctx, repeats=7, jsbsim_repeats=5, with_jsbsim=True):
+    """C loop, CasADi VM and JSBSim c172x timings (s) on a prepared context (see prepare).
+
+    c_step_s / vm_step_s: one RK4 step (dt 0.01) of the C loop / of ``map(1000)`` per step;
+    c_70_s / vm_70_s: 7000 steps (70 s); vm_single_s: one Python call of one step.
+    """
+    c_step, c_70 = bench_c(ctx["out"], ctx["x0"], ctx["u0"], repeats=repeats)
+    vm_step, vm_70, vm_single = bench_vm(ctx["funs"], ctx["x0"], ctx["u0"], repeats=repeats)
+    js = bench_jsbsim(repeats=jsbsim_repeats) if with_jsbsim else None
+    return {"c_step_s": c_step * 1e-9, "c_70_s": c_70, "vm_step_s": vm_step, "vm_70_s": vm_70,
+            "vm_single_s": vm_single, "jsbsim": js}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None, help="build folder (default: a temporary folder)")
@@ -212,30 +253,14 @@ def main(argv=None):
 
     import casadi as ca
 
-    import spin_ocp
-    from spin_ocp import codegen
     from spin_ocp.dynamics import SpinModel
 
-    aircraft = spin_ocp.load_aircraft(args.aircraft)
-    tmp = None
-    if args.out is None:
-        tmp = tempfile.TemporaryDirectory(prefix="spin_codegen_bench_")
-        out = Path(tmp.name)
-    else:
-        out = Path(args.out)
-    t0 = time.perf_counter()
-    codegen.generate_c(aircraft, out, force=True)
-    t_gen = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    codegen.build(out)
-    t_build = time.perf_counter() - t0
-    c_size = (out / codegen.C_FILE).stat().st_size
-    x0, u0 = codegen.example_initial_state(aircraft)
-    funs = codegen.build_functions(aircraft)
-
-    c_step, c_70 = bench_c(out, x0, u0)
-    vm_step, vm_70, vm_single = bench_vm(funs, x0, u0)
-    js = bench_jsbsim()
+    ctx = prepare(args.aircraft, args.out)
+    aircraft, out, tmp = ctx["aircraft"], ctx["out"], ctx["tmp"]
+    t_gen, t_build, c_size = ctx["generate_s"], ctx["make_O3_s"], ctx["c_file_bytes"]
+    m = measure_steps(ctx)
+    c_step, c_70 = m["c_step_s"] * 1e9, m["c_70_s"]
+    vm_step, vm_70, vm_single, js = m["vm_step_s"], m["vm_70_s"], m["vm_single_s"], m["jsbsim"]
     tdir = out / "tables"
     tdir.mkdir(exist_ok=True)
     n_it = SpinModel(aircraft).iterations

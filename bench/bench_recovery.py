@@ -35,6 +35,42 @@ def machine() -> dict:
             "load_average_1min_at_start": os.getloadavg()[0] if hasattr(os, "getloadavg") else None}
 
 
+def measure(Ns=(40, 100), runs=3, limited_memory=False, verbose=True):
+    """Median Ipopt solve time of the shipped recovery problem for each N (rows, see main)."""
+    from spin_ocp.dynamics import SpinModel
+    from spin_ocp.recovery import load_recovery_problem
+    from spin_ocp.recovery.solve import solve_recovery
+
+    base = load_recovery_problem(ROOT / "problems" / "recovery_min_altitude.toml")
+    model = SpinModel(base.aircraft)
+    rows = []
+    Ns = list(Ns)
+    configs = [(n, "exact") for n in Ns] + ([(Ns[0], "limited-memory")] if limited_memory else [])
+    for N, hess in configs:
+        n_runs = runs if hess == "exact" else 1
+        times, walls, iters, lost = [], [], [], []
+        for _ in range(n_runs):
+            pr = base.with_options(N=N, hessian=hess, max_iter=3000)
+            t0 = time.perf_counter()
+            res = solve_recovery(pr, model=model, progress=None, resimulate=False, with_baselines=False)
+            wall = time.perf_counter() - t0
+            times.append(res.solve_time_s)
+            walls.append(wall)
+            iters.append(res.iterations)
+            lost.append(res.altitude_lost_m)
+            if verbose:
+                print(f"N={N} {hess}: {res.iterations} iterations, Ipopt {res.solve_time_s:.2f} s "
+                      f"(wall incl. spin trim, guess, NLP build {wall:.2f} s), altitude lost "
+                      f"{res.altitude_lost_m:.1f} m", flush=True)
+        med = statistics.median(times)
+        rows.append({"N": N, "hessian": hess, "runs": n_runs, "median_solve_time_s": med,
+                     "solve_times_s": times, "median_wall_time_s": statistics.median(walls), "wall_times_s": walls,
+                     "iterations": iters,
+                     "median_time_per_iteration_s": statistics.median(t / max(i, 1) for t, i in zip(times, iters)),
+                     "altitude_lost_m": lost})
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--runs", type=int, default=3)
@@ -43,34 +79,9 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "recovery.json"))
     args = ap.parse_args(argv)
 
-    from spin_ocp.dynamics import SpinModel
-    from spin_ocp.recovery import load_recovery_problem
-    from spin_ocp.recovery.solve import solve_recovery
     from spin_ocp.results import write_json
 
-    base = load_recovery_problem(ROOT / "problems" / "recovery_min_altitude.toml")
-    model = SpinModel(base.aircraft)
-    rows = []
-    configs = [(n, "exact") for n in args.N] + ([(args.N[0], "limited-memory")] if args.limited_memory else [])
-    for N, hess in configs:
-        runs = args.runs if hess == "exact" else 1
-        times, iters, lost = [], [], []
-        for _ in range(runs):
-            pr = base.with_options(N=N, hessian=hess, max_iter=3000)
-            t0 = time.perf_counter()
-            res = solve_recovery(pr, model=model, progress=None, resimulate=False, with_baselines=False)
-            wall = time.perf_counter() - t0
-            times.append(res.solve_time_s)
-            iters.append(res.iterations)
-            lost.append(res.altitude_lost_m)
-            print(f"N={N} {hess}: {res.iterations} iterations, Ipopt {res.solve_time_s:.2f} s "
-                  f"(wall incl. spin trim, guess, NLP build {wall:.2f} s), altitude lost {res.altitude_lost_m:.1f} m",
-                  flush=True)
-        med = statistics.median(times)
-        rows.append({"N": N, "hessian": hess, "runs": runs, "median_solve_time_s": med,
-                     "solve_times_s": times, "iterations": iters,
-                     "median_time_per_iteration_s": statistics.median(t / max(i, 1) for t, i in zip(times, iters)),
-                     "altitude_lost_m": lost})
+    rows = measure(args.N, args.runs, args.limited_memory)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, {"benchmark": "optimal spin recovery, direct multiple shooting (RK4, 2 substeps)",

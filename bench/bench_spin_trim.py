@@ -41,11 +41,12 @@ def starts(n, b, seed=7):
     return out
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--starts", type=int, default=50)
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "spin_trim.json"))
-    args = ap.parse_args(argv)
+def measure(n_starts=50, seed=7):
+    """Ipopt exact vs scipy least_squares FD from the same ``n_starts`` random starts.
+
+    Returns ``(summary, ratio, rows)``: per solver median time, median time of the successful
+    solves, success rate and n; ratio = median scipy time / median Ipopt time; rows per start.
+    """
     ac = load_aircraft("wamira_like")
     model = SpinModel(ac)
     tr = SpinTrimmer(model)
@@ -57,8 +58,9 @@ def main(argv=None):
     def fun(z):
         return np.asarray(res_fun(z, u, h), float).ravel()
 
-    S = starts(args.starts, ac.geometry.b_m)
+    S = starts(n_starts, ac.geometry.b_m, seed)
     tr.solve(u, h, S[0])  # warm-up (JIT-free, but first-call allocations)
+    fun(S[0])
     rows = {"ipopt_exact": [], "scipy_least_squares_fd": []}
     for z0 in S:
         z, r, it, dt, status, inside = tr.solve(u, h, z0)
@@ -78,6 +80,15 @@ def main(argv=None):
         summary[k] = {"median_time_s": float(np.median(t)), "median_time_successful_s":
                       float(np.median(t[ok])) if ok.any() else None, "success_rate": float(ok.mean()), "n": len(v)}
     ratio = summary["scipy_least_squares_fd"]["median_time_s"] / summary["ipopt_exact"]["median_time_s"]
+    return summary, ratio, rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--starts", type=int, default=50)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "spin_trim.json"))
+    args = ap.parse_args(argv)
+    summary, ratio, rows = measure(args.starts)
     data = {"what": "steady spin trim de = dr = -25 deg, da = 0, 10000 ft; 6x6 scaled residual; same starts",
             "data": "SYNTHETIC Wamira-like tables (strip-theory model), not Wamira wind-tunnel data",
             "starts_box": "alpha 40-60 deg, V 35-60 m/s, Omega* 0.2-0.45, beta -10-0 deg, theta alpha-90+-5 deg, "

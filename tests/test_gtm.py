@@ -318,3 +318,65 @@ def test_rectilinear_trim_near_stall(aircraft):
     assert tr.success
     assert 8 < np.degrees(tr.alpha) < 11 and -8 < np.degrees(tr.gamma) < -4
     assert abs(np.degrees(tr.dr)) < 0.01 and abs(np.degrees(tr.da)) < 0.01  # symmetric data
+
+
+# ---- toolchain on the GTM: continuation in rudder, NASA's target with free controls ---------------
+@pytest.fixture(scope="module")
+def gtm_spin(aircraft):
+    """The stable steep left spin at de -30, dr +30, da +30 deg, 4000 ft (docs/gtm.md)."""
+    from spin_ocp.dynamics import SpinModel
+    from spin_ocp.spin.modes import ModeFinder, find_spin_modes
+
+    model = SpinModel(aircraft)
+    finder = ModeFinder(model)
+    u = np.array([-30 * DEG, 30 * DEG, 30 * DEG, 0.0])
+    modes = find_spin_modes(model, u, 4000 * FT, finder=finder)
+    stable = [m for m in modes if m.stable]
+    assert len(stable) == 1
+    return model, finder, u, stable[0]
+
+
+def test_spin_mode_stable_steep_left_spin(gtm_spin):
+    _, _, _, m = gtm_spin
+    assert m.Omega < 0 and m.p < 0 and m.r < 0  # left spin, as NASA's target
+    assert np.degrees(m.alpha) == pytest.approx(22.66, abs=0.05) and m.V == pytest.approx(40.2, abs=0.1)
+    assert np.degrees(m.beta) == pytest.approx(-15.50, abs=0.05) and max(m.eigenvalues.real) < 0
+
+
+def test_continuation_in_rudder(gtm_spin):
+    from spin_ocp.spin.continuation import continue_spin
+    from spin_ocp.spin.trim import spin_trim
+
+    model, finder, u, m = gtm_spin
+    br = continue_spin(model, u, 4000 * FT, m.z, param="dr", mu_end=0.0, finder=finder)
+    assert br.stop_reason == "reached the end value" and br.mu[-1] == 0.0
+    assert np.all(br.residual_norm <= 1e-9)
+    assert np.all(np.diff(br.mu) < 0)  # no fold between +30 and 0 deg
+    # the spin flattens to a faster, lower-alpha, larger-sideslip rotation and stays stable
+    assert np.degrees(br.z[-1, 1]) == pytest.approx(16.5, abs=0.3) and br.stable[-1]
+    assert np.degrees(br.z[-1, 2]) < -20
+    # pointwise trim at a mid-branch rudder, from a perturbed branch point, lands on the branch
+    i = int(np.argmin(np.abs(br.mu - 15 * DEG)))
+    uu = u.copy()
+    uu[1] = br.mu[i]
+    mode = spin_trim(model, uu, 4000 * FT, br.z[i] * (1 + 0.01 * np.array([1, -1, 1, 1, -1, 1])),
+                     trimmer=finder.trimmer)
+    assert np.allclose(mode.z, br.z[i], atol=1e-7)
+
+
+def test_nasa_target_with_free_controls(aircraft):
+    """Steady spin nearest NASA's piloted target with (de, dr, da) free: docs/gtm.md numbers."""
+    from spin_ocp.dynamics import SpinModel
+    from spin_ocp.importers.gtm import target_spin_trim
+
+    model = SpinModel(aircraft)
+    r = target_spin_trim(model, match="rates")
+    assert r["residual_norm"] <= 1e-9 and r["status"] == "Solve_Succeeded"
+    d = r["deviation"]
+    assert abs(d["alpha_deg"]) < 1.5 and abs(d["beta_deg"]) < 0.6 and abs(d["V_mps"]) < 3.0
+    assert abs(d["Omega_radps"]) < 0.02 and d["rate_direction_deg"] < 1.5
+    assert r["target"]["V"] == pytest.approx(38.57, abs=0.01)  # 70.66 kt EAS at 4000 ft ISA
+    de, dr, da = np.degrees(r["u"][:3])
+    lim = aircraft.controls.limits
+    assert np.all(r["u"][:3] >= [lim[n][0] - 1e-9 for n in ("de", "dr", "da")])
+    assert dr > 30 and da > 5 and de > -10  # pro-spin rudder, ailerons with the spin, elevator near neutral

@@ -81,6 +81,48 @@ def test_resimulation_matches_optimiser(result):
     mm = result.mismatch
     for k, bound in MISMATCH_BOUND.items():
         assert mm[k] < bound, (k, mm[k], bound)
+    # the solver's own judgement against the problem's tolerance agrees
+    s = result.summary()
+    assert s["resimulation_ok"] is True and s["resimulation_exceeded"] == []
+    assert result.trusted
+
+
+def test_untrusted_when_tolerance_is_exceeded(result):
+    from dataclasses import replace
+
+    tight = result.problem.with_options(resim_tolerance={"max_altitude_m": 1e-12})
+    res = replace(result, problem=tight)
+    assert not res.trusted
+    s = res.summary()
+    assert s["resimulation_ok"] is False and "max_altitude_m" in s["resimulation_exceeded"][0]
+
+
+def test_control_limits_checked_against_the_aircraft(tmp_path, aircraft):
+    from spin_ocp.errors import ControlLimitError
+    from spin_ocp.recovery import RecoveryProblem, load_recovery_problem
+
+    lo, hi = aircraft.controls.limits["de"]
+    with pytest.raises(ControlLimitError, match="de"):
+        RecoveryProblem(aircraft, limits={"de": (lo - 5 * DEG, hi)})
+    bad = tmp_path / "wide.toml"
+    bad.write_text(f"[controls]\nde_deg = [{lo / DEG - 5:g}, {hi / DEG:g}]\n")
+    with pytest.raises(ProblemFileError, match="de_deg"):
+        load_recovery_problem(bad, aircraft=aircraft)
+    # a baseline elevator outside the (narrowed) limits is refused, not clipped
+    bad.write_text("[controls]\nde_deg = [-20, 5]\n[baselines]\nstandard_de_forward_deg = 10\n")
+    with pytest.raises(ProblemFileError, match="standard_de_forward_deg"):
+        load_recovery_problem(bad, aircraft=aircraft)
+
+
+def test_baseline_schedule_is_validated(result, model):
+    from spin_ocp.errors import ControlLimitError
+    from spin_ocp.recovery.baselines import simulate_piecewise_linear
+
+    hi = model.aircraft.controls.limits["dr"][1]
+    ku = np.vstack([result.spin.u, result.spin.u])
+    ku[1, 1] = hi + 5 * DEG
+    with pytest.raises(ControlLimitError, match="dr"):
+        simulate_piecewise_linear(model, result.spin.x, [0.0, 1.0], ku, 1.0)
 
 
 def test_terminal_conditions_met_by_resimulation(result):
@@ -152,3 +194,10 @@ def test_cli_writes_outputs(tmp_path, monkeypatch):
     assert header == "time_s,de_deg,dr_deg,da_deg,thrust_N"
     assert (out / "trajectory.csv").exists() and (out / "recovery_controls_states.png").stat().st_size > 1000
     assert main(["recover", PROBLEM_FILE, "--out", str(out), "--N", "20"]) == 2  # refuses without --force
+    # the final line tolerates a baseline that failed (solve_recovery keeps going without it)
+    from spin_ocp.cli.recover import summary_line
+
+    s.pop("baseline_report_altitude_lost_m")
+    assert "report sequence n/a" in summary_line(s)
+    cols = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert cols[0] == "t_s" and "alpha_deg" in cols and "de_deg" in cols and "thrust_N" in cols

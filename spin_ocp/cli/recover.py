@@ -19,11 +19,14 @@ def add_parser(subparsers):
 
 
 def cmd_recover(args):
-    from ..dynamics import CONTROL_NAMES, STATE_NAMES, STATE_UNITS
+    import sys
+
+    from ..dynamics import CONTROL_NAMES, CONTROL_UNITS
     from ..plots.recovery import plot_recovery
     from ..recovery.problem import load_recovery_problem
     from ..recovery.solve import solve_recovery
     from ..results import output_dir, write_csv, write_json
+    from ..simulate import Trajectory
     from ..units import DEG
 
     problem = load_recovery_problem(args.problem)
@@ -34,21 +37,34 @@ def cmd_recover(args):
         problem = problem.with_options(print_level=5)
     res = solve_recovery(problem)
     write_json(out / "summary.json", res.summary())
-    write_csv(out / "controls.csv", {"time_s": res.t, "de_deg": res.u[:, 0] / DEG, "dr_deg": res.u[:, 1] / DEG,
-                                     "da_deg": res.u[:, 2] / DEG, "thrust_N": res.u[:, 3]})
-    cols = {"time_s": res.t}
-    for j, (n, unit) in enumerate(zip(STATE_NAMES, STATE_UNITS)):
-        cols[f"{n}_{unit}" if unit else n] = res.x[:, j]
-    for j, n in enumerate(CONTROL_NAMES):
-        cols[f"{n}_{'N' if n == 'thrust' else 'rad'}"] = res.u[:, j]
-    write_csv(out / "trajectory.csv", cols)
+    controls = {"time_s": res.t}  # the optimal controls at the nodes, linear in between
+    for j, (n, unit) in enumerate(zip(CONTROL_NAMES, CONTROL_UNITS)):
+        if unit == "rad":
+            controls[f"{n}_deg"] = res.u[:, j] / DEG
+        else:
+            controls[f"{n}_{unit}"] = res.u[:, j]
+    write_csv(out / "controls.csv", controls)
     ac = problem.aircraft
-    label = f"{ac.title}: SYNTHETIC data (not Wamira)" if ac.synthetic else ac.label
-    for p in plot_recovery(res, out, label):
+    nodes = Trajectory(res.t, res.x, res.u, res.y, ac.label, ac.provenance)
+    write_csv(out / "trajectory.csv", nodes.to_columns())  # same columns as `spin-ocp simulate`
+    for p in plot_recovery(res, out, ac.label):
         print(p)
     s = res.summary()
-    print(f"altitude lost: optimal {s['altitude_lost_m']:.1f} m, standard {s['baseline_standard_altitude_lost_m']:.1f} m, "
-          f"report sequence {s['baseline_report_altitude_lost_m']:.1f} m; level after {s['time_to_level_s']:.2f} s; "
-          f"Ipopt {s['ipopt_status']} ({s['iterations']} iterations, {s['solve_time_s']:.1f} s)")
+    print(summary_line(s))
+    if not res.trusted:
+        print("WARNING: the adaptive re-simulation of the optimal controls does not match the optimiser's "
+              "trajectory within the tolerance (" + ("; ".join(s["resimulation_exceeded"]) or "not re-simulated")
+              + "); do not trust these numbers: raise --N or [transcription] substeps, or use "
+              "integrator = \"cvodes\"", file=sys.stderr)
     print(out / "summary.json")
     return 0
+
+
+def summary_line(s) -> str:
+    """One line of a recovery summary; a baseline that failed (absent from ``s``) prints as n/a."""
+    def lost(name):
+        v = s.get(f"baseline_{name}_altitude_lost_m")
+        return "n/a" if v is None else f"{v:.1f} m"
+    return (f"altitude lost: optimal {s['altitude_lost_m']:.1f} m, standard {lost('standard')}, "
+            f"report sequence {lost('report')}; level after {s['time_to_level_s']:.2f} s; "
+            f"Ipopt {s['ipopt_status']} ({s['iterations']} iterations, {s['solve_time_s']:.1f} s)")

@@ -530,3 +530,94 @@ def import_gtm(mat_path, out_dir, force=False, grid=None) -> Path:
 __all__ = ["import_gtm", "read_gtm_mat", "build_database", "base_coefficients", "rudder_increment",
            "aileron_increment", "damping_derivatives", "transfer_to_cg", "reference_geometry",
            "GtmChecksumWarning", "KNOWN_SHA256", "REFERENCE", "SPIN_TARGET", "DEFAULT_GRID"]
+
+
+# ---- NASA's piloted spin target as a trim objective ------------------------------------------------
+#: scales of the distance to NASA's target in :func:`target_spin_trim` (one unit of the norm each)
+TARGET_SCALES = {"alpha": 1 * DEG, "beta": 1 * DEG, "V": 1.0, "rate": 0.1}
+
+
+def spin_target_state(target=None):
+    """NASA's target in spin_ocp terms: V (TAS, ISA at the target altitude), alpha, beta, body
+    rates, Omega = -|omega| (left spin) and the (theta, phi) at which omega would be vertical."""
+    from ..atmosphere import RHO0_KGPM3, density
+
+    t = dict(SPIN_TARGET if target is None else target)
+    h = t["altitude_ft"] * FT
+    V = t["speed_kt_eas"] * KT * np.sqrt(RHO0_KGPM3 / float(density(h)))
+    w = np.array([t["p_rps"], t["q_rps"], t["r_rps"]])
+    Om = np.sign(w[2]) * np.linalg.norm(w)  # Omega takes the sign of the yaw rate (left spin: < 0)
+    k = w / Om  # k_B = (-sin theta, sin phi cos theta, cos phi cos theta)
+    th = -np.arcsin(k[0])
+    ph = np.arctan2(k[1], k[2])
+    return {"altitude_m": h, "V": V, "alpha": t["alpha_deg"] * DEG, "beta": t["beta_deg"] * DEG,
+            "p": w[0], "q": w[1], "r": w[2], "Omega": Om, "theta": th, "phi": ph}
+
+
+def target_spin_trim(model, target=None, match="rates", scales=None, guesses=None, thrust_N=0.0,
+                     limits=None):
+    """Steady spin (6 equations of ``spin_residual_function``, residual = 0) with the controls
+    (de, dr, da) free within their limits, nearest to NASA's piloted spin target.
+
+    Objective: sum of squared scaled deviations of alpha, beta, V and, with ``match="rates"``,
+    the body rates p, q, r (our steady spin has omega = Omega k_B vertical, so matching p, q, r
+    also fixes theta, phi); with ``match="omega"``, Omega = |omega| instead of the rates.
+    Scales :data:`TARGET_SCALES` (1 deg, 1 deg, 1 m/s, 0.1 rad/s). Ipopt (casadi.nlpsol), one
+    solve per guess (z, u[3]); the best converged one is returned as a dict (SI/rad).
+    """
+    import casadi as ca
+
+    from ..spin.trim import spin_mode_from_z, spin_residual_function
+
+    tg = spin_target_state(target)
+    sc = dict(TARGET_SCALES, **(scales or {}))
+    F = spin_residual_function(model)
+    z, u3 = ca.MX.sym("z", 6), ca.MX.sym("u", 3)
+    V, al, be, Om, th, ph = (z[i] for i in range(6))
+    kb = ca.vertcat(-ca.sin(th), ca.sin(ph) * ca.cos(th), ca.cos(ph) * ca.cos(th))
+    dev = [(al - tg["alpha"]) / sc["alpha"], (be - tg["beta"]) / sc["beta"], (V - tg["V"]) / sc["V"]]
+    if match == "rates":
+        w = Om * kb
+        dev += [(w[i] - tg[n]) / sc["rate"] for i, n in enumerate("pqr")]
+    elif match == "omega":
+        dev += [(Om - tg["Omega"]) / sc["rate"]]
+    else:
+        raise SpinOcpError(f"match must be 'rates' or 'omega', got {match!r}")
+    dev = ca.vertcat(*dev)
+    g = F(z, ca.vertcat(u3, thrust_N), tg["altitude_m"])
+    lim = dict(model.aircraft.controls.limits, **(limits or {}))
+    lbx = np.r_[5.0, -5 * DEG, -45 * DEG, -15.0, -89.5 * DEG, -89.5 * DEG, [lim[n][0] for n in ("de", "dr", "da")]]
+    ubx = np.r_[250.0, 95 * DEG, 45 * DEG, -1e-3, 89.5 * DEG, 89.5 * DEG, [lim[n][1] for n in ("de", "dr", "da")]]
+    x = ca.vertcat(z, u3)
+    solver = ca.nlpsol("gtm_target_spin_trim", "ipopt", {"x": x, "f": ca.sumsqr(dev), "g": g},
+                       {"print_time": False, "error_on_fail": False,
+                        "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-10, "constr_viol_tol": 1e-11,
+                                  "max_iter": 500}})
+    z_t = [tg["V"], tg["alpha"], tg["beta"], tg["Omega"], tg["theta"], tg["phi"]]
+    if guesses is None:
+        guesses = [z_t + [-30 * DEG, 30 * DEG, 30 * DEG], z_t + [-20 * DEG, 20 * DEG, 10 * DEG],
+                   z_t + [-30 * DEG, 45 * DEG, 0.0]]
+    best = None
+    for x0 in guesses:
+        x0 = np.clip(np.asarray(x0, float), lbx + 1e-9, ubx - 1e-9)
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+        xs = np.asarray(sol["x"], float).ravel()
+        res = float(np.linalg.norm(np.asarray(F(xs[:6], np.r_[xs[6:], thrust_N], tg["altitude_m"]), float)))
+        status = solver.stats()["return_status"]
+        if res <= 1e-9 and (best is None or float(sol["f"]) < best["objective"]):
+            best = {"objective": float(sol["f"]), "z": xs[:6], "u": np.r_[xs[6:], thrust_N],
+                    "residual_norm": res, "status": status, "guess": x0}
+    if best is None:
+        raise SpinOcpError("target_spin_trim: no steady spin converged from any guess")
+    mode = spin_mode_from_z(model, best["z"], best["u"], tg["altitude_m"], best["residual_norm"])
+    best["mode"] = mode
+    best["target"] = tg
+    best["match"] = match
+    wn = np.array([mode.p, mode.q, mode.r])
+    wt = np.array([tg["p"], tg["q"], tg["r"]])
+    best["deviation"] = {"alpha_deg": (mode.alpha - tg["alpha"]) / DEG, "beta_deg": (mode.beta - tg["beta"]) / DEG,
+                         "V_mps": mode.V - tg["V"], "Omega_radps": mode.Omega - tg["Omega"],
+                         "p_radps": wn[0] - wt[0], "q_radps": wn[1] - wt[1], "r_radps": wn[2] - wt[2],
+                         "rate_direction_deg": float(np.degrees(np.arccos(np.clip(
+                             wn @ wt / np.linalg.norm(wn) / np.linalg.norm(wt), -1, 1))))}
+    return best

@@ -46,6 +46,9 @@ def _heading(fig, result, label, what):
     lost = f"altitude lost: optimal {s['altitude_lost_m']:.0f} m"
     for k in result.baselines:
         lost += f", {k} {s[f'baseline_{k}_altitude_lost_m']:.0f} m"
+    if s.get("resimulation_ok") is False:
+        lost += " (NOT TRUSTED: re-simulation mismatch above tolerance)"
+    label = label or result.problem.aircraft.label
     fig.suptitle(f"{what}\n{label}\n{lost}", fontsize=10)
 
 

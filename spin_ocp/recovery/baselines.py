@@ -1,12 +1,13 @@
 """Initial spin state, adaptive re-simulation and the two conventional recoveries (baselines).
 
 * :func:`initial_spin_state` — the developed spin the recovery starts from: the project's
-  ``spin_ocp.spin.trim.spin_trim`` when it is installed, else a private steady-spin trim on the
-  6x6 form of REFERENCE section 4 (unknowns V, alpha, beta, Omega, theta, phi; omega_B = Omega k_B).
+  steady-spin trim :func:`spin_ocp.spin.trim.spin_trim` (REFERENCE section 4; unknowns V, alpha,
+  beta, Omega, theta, phi; omega_B = Omega k_B); a failed trim raises :class:`TrimError`.
 * :func:`simulate_piecewise_linear` — adaptive CVODES integration of the full model under a
   piecewise-linear control history (knots), which is what a controls-as-states transcription
-  produces. Controls enter as augmented states with constant rates between knots, so the
-  integrator never steps across a kink.
+  produces. The knots go through :meth:`spin_ocp.simulate.ControlSchedule.build` (checked
+  against the aircraft's limits); the integrator restarts at each knot, so it never steps
+  across a kink.
 * :func:`standard_recovery` and :func:`report_recovery` — the two baselines, simulated until
   level flight (first time gamma >= 0 after the dive).
 """
@@ -15,10 +16,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
-from ..errors import SpinOcpError, TrimError
+from ..errors import ControlLimitError, SpinOcpError, TrimError
 from ..units import DEG
 
 CONTROLS = ("de", "dr", "da")
@@ -47,56 +47,33 @@ class SpinStart:
                 "da_deg": float(self.u[2] / DEG), "thrust_N": float(self.u[3])}
 
 
-def _spin_trim_fallback(model, u, altitude, guess=None):
-    """Steady spin at fixed controls: 6x6 force/moment balance, Ipopt (REFERENCE section 4, phase 2)."""
-    z = ca.MX.sym("z", 6)
-    V, al, be, Om, th, ph = (z[i] for i in range(6))
-    kb = ca.vertcat(-ca.sin(th), ca.sin(ph) * ca.cos(th), ca.cos(ph) * ca.cos(th))
-    cp, sp, ct, st = ca.cos(ph / 2), ca.sin(ph / 2), ca.cos(th / 2), ca.sin(th / 2)
-    quat = ca.vertcat(cp * ct, sp * ct, cp * st, -sp * st)  # psi = 0
-    xx = ca.vertcat(V, al, be, Om * kb, quat, 0, 0, altitude)
-    res = model.steady_f()(xx, ca.DM(u))[0:6]
-    sgn = -1.0 if u[1] > 0 else 1.0  # starboard spin for dr < 0 (REFERENCE section 2)
-    z0 = guess if guess is not None else [45.0, 50 * DEG, -5 * DEG * sgn, 2.7 * sgn, -40 * DEG, 0.0]
-    lbz = [10.0, 20 * DEG, -0.5, 0.3 if sgn > 0 else -8.0, -1.5, -1.5]
-    ubz = [150.0, 88 * DEG, 0.5, 8.0 if sgn > 0 else -0.3, 0.0, 1.5]
-    solver = ca.nlpsol("spin_trim_6x6", "ipopt", {"x": z, "f": 0, "g": res},
-                       {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
-                                                       "max_iter": 200}})
-    sol = solver(x0=z0, lbx=lbz, ubx=ubz, lbg=0, ubg=0)
-    zs = np.asarray(sol["x"], float).ravel()
-    x = np.asarray(ca.Function("spin_x", [z], [xx])(zs), float).ravel()
-    r = np.asarray(ca.Function("spin_r", [z], [res])(zs), float).ravel()
-    return x, float(np.linalg.norm(r)), str(solver.stats()["return_status"])
-
-
 def initial_spin_state(model, initial) -> SpinStart:
-    """The developed spin of ``initial`` (:class:`~spin_ocp.recovery.problem.InitialSpin`)."""
+    """The developed spin of ``initial`` (:class:`~spin_ocp.recovery.problem.InitialSpin`).
+
+    An explicit ``initial.state`` is used as given; otherwise the steady spin at the pro-spin
+    controls is trimmed by :func:`spin_ocp.spin.trim.spin_trim`, seeded with a typical developed
+    spin (alpha 50 deg, Omega 2.7 rad/s in the pro-spin sense). Raises :class:`TrimError` when no
+    steady spin is found there.
+    """
+    from ..spin.trim import spin_trim
+
     u = initial.u
     if initial.state is not None:
         x = np.asarray(initial.state, float)
         return SpinStart(x, u, "explicit state", float("nan"), model.output_dict(x, u))
+    sgn = -1.0 if u[1] > 0 else 1.0  # starboard spin for dr < 0 (REFERENCE section 2)
+    guess = np.array([45.0, 50 * DEG, -5 * DEG * sgn, 2.7 * sgn, -40 * DEG, 0.0])
     try:
-        from ..spin.trim import spin_trim  # the project's spin trim, when present
-    except ImportError:
-        spin_trim = None
-    if spin_trim is not None:
-        try:
-            sgn = -1.0 if u[1] > 0 else 1.0
-            guess = np.array([45.0, 50 * DEG, -5 * DEG * sgn, 2.7 * sgn, -40 * DEG, 0.0])
-            mode = spin_trim(model, u, initial.altitude_m, guess)
-            x = np.asarray(mode.x, float).ravel()
-            res = float(getattr(mode, "residual_norm", float("nan")))
-            return SpinStart(x, u, "spin_ocp.spin.trim.spin_trim", res, model.output_dict(x, u))
-        except (TypeError, AttributeError, IndexError, TrimError):  # fall back to the private trim below
-            pass
-    x, res, status = _spin_trim_fallback(model, u, initial.altitude_m)
-    if not res < 1e-6:
-        raise TrimError(f"no steady spin found at de {u[0] / DEG:.3g}, dr {u[1] / DEG:.3g}, da {u[2] / DEG:.3g} deg, "
-                        f"altitude {initial.altitude_m:.5g} m (residual {res:.3g}, Ipopt {status}); "
-                        "choose pro-spin controls (de, dr near -25 deg) or give [initial_spin] state explicitly",
-                        closest=x)
-    return SpinStart(x, u, "recovery private 6x6 steady-spin trim", res, model.output_dict(x, u))
+        mode = spin_trim(model, u, initial.altitude_m, guess)
+    except TrimError as exc:
+        raise TrimError(f"recovery: no steady spin found at de {u[0] / DEG:.3g}, dr {u[1] / DEG:.3g}, "
+                        f"da {u[2] / DEG:.3g} deg, thrust {u[3]:.4g} N, altitude {initial.altitude_m:.5g} m "
+                        f"from the seed alpha 50 deg, Omega {2.7 * sgn:+.1f} rad/s ({exc}); choose pro-spin "
+                        "controls in [initial_spin] (de, dr near -25 deg), find the modes with "
+                        "spin_ocp.spin.modes.find_spin_modes, or give [initial_spin] state explicitly",
+                        closest=exc.closest) from exc
+    x = np.asarray(mode.x, float).ravel()
+    return SpinStart(x, u, "spin_ocp.spin.trim.spin_trim", float(mode.residual_norm), model.output_dict(x, u))
 
 
 # ---- adaptive simulation under piecewise-linear controls ---------------------------------------
@@ -113,7 +90,9 @@ def simulate_piecewise_linear(model, x0, knots_t, knots_u, t_final, dt_out=0.05,
 
     kt = np.asarray(knots_t, float)
     ku = np.asarray(knots_u, float)
-    sched = ControlSchedule(kt, ku, True)  # already rate limited and inside the problem's limits
+    # validated against the aircraft's travel and thrust limits (ControlLimitError otherwise); the
+    # knots' slopes are the caller's (rate limited against the problem's limits), so no ramps here
+    sched = ControlSchedule.build(model.aircraft, kt, ku, rate_limits=False)
     vstop = None
     if stop is not None:
         def vstop(t, X, Y):
@@ -202,6 +181,15 @@ def _stop_when_level(gamma_min, t_min=0.5):
     return stop
 
 
+def _baseline_control(value, name, lim, key):
+    """A user-given baseline deflection (rad), checked against the problem's limits of ``name``."""
+    lo, hi = lim[name]
+    if not (lo - 1e-9 <= value <= hi + 1e-9):
+        raise ControlLimitError(f"[baselines] {key} = {value / DEG:.4g} deg is outside the {name} limits "
+                                f"[{lo / DEG:.4g}, {hi / DEG:.4g}] deg of this problem; choose a value inside them")
+    return float(value)
+
+
 def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
     """Standard recovery: full anti-spin rudder, stick forward ``standard_de_delay_s`` later,
     controls neutral once the rotation stops (yaw rate |r| < standard_stop_rate), then pull out with
@@ -210,7 +198,8 @@ def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
     lim = problem.control_limits()
     u0 = spin.u
     anti = lim["dr"][1] if u0[1] < 0 else lim["dr"][0]  # full opposite rudder
-    de_fwd = float(np.clip(bo.standard_de_forward, *lim["de"]))
+    de_fwd = _baseline_control(bo.standard_de_forward, "de", lim, "standard_de_forward_deg")
+    de_pull = _baseline_control(bo.standard_pull_de, "de", lim, "standard_pull_de_deg")
     kt, ku = _per_control_knots([(0.0, {"dr": anti}), (bo.standard_de_delay_s, {"de": de_fwd})], u0, rl)
     t_min = bo.standard_de_delay_s + 0.5
 
@@ -223,7 +212,7 @@ def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
     t_stop = float(sim1.t[-1])
     u_stop = sim1.u[-1]
     neutral = {"de": 0.0, "dr": 0.0, "da": 0.0}
-    kt2, ku2 = _per_control_knots([(0.0, neutral), (0.5, {"de": float(np.clip(bo.standard_pull_de, *lim["de"]))})],
+    kt2, ku2 = _per_control_knots([(0.0, neutral), (0.5, {"de": de_pull})],
                                   u_stop, rl)
     keep = kt < t_stop
     kt_all = np.concatenate([kt[keep], [t_stop], t_stop + kt2[1:]])

@@ -17,12 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ProblemFileError
+from ..errors import ControlLimitError, ProblemFileError
 from ..units import DEG, FT, KT
 
 OBJECTIVES = ("min_altitude_loss", "min_time")
 INTEGRATORS = ("rk4", "cvodes")
 HESSIANS = ("exact", "limited-memory")
+#: default re-simulation tolerance, same units as the mismatch keys of spin_ocp.recovery.solve
+RESIM_TOLERANCE = {"max_V_mps": 0.2, "max_angles_deg": 0.5, "max_rates_radps": 0.02, "max_altitude_m": 2.0,
+                   "max_attitude_deg": 0.5}
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,9 @@ class TranscriptionOptions:
     fixed_point_tol: float = 1e-2  #: contraction-bound tolerance of the alpha-dot loop in the NLP (2 iterations)
     print_level: int = 0
     threads: int = 2
+    #: allowed re-simulation mismatch (adaptive CVODES vs the optimiser's nodes) per state group;
+    #: keys of RESIM_TOLERANCE, missing ones take its defaults
+    resim_tolerance: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -135,12 +141,59 @@ class RecoveryProblem:
             raise ProblemFileError(f"thrust must be 'fixed' or 'free', got {self.thrust!r}")
         if self.options.N < 4 or self.options.substeps < 1:
             raise ProblemFileError("need N >= 4 intervals and substeps >= 1")
+        for k, v in self.options.resim_tolerance.items():
+            if k not in RESIM_TOLERANCE or not v > 0:
+                raise ProblemFileError(f"resim_tolerance: unknown key {k!r} or non-positive value {v!r}; "
+                                       f"keys {sorted(RESIM_TOLERANCE)}")
+        self._check_control_limits()
+
+    def _check_control_limits(self):
+        """The problem's [controls] limits must lie inside the aircraft's (which lie inside the tables')."""
+        ac = self.aircraft.controls
+        for n, lh in (self.limits or {}).items():
+            if n not in ac.limits:
+                raise ControlLimitError(f"control limits: unknown control {n!r}; known: {sorted(ac.limits)}")
+            lo, hi = lh
+            alo, ahi = ac.limits[n]
+            if not lo < hi:
+                raise ControlLimitError(f"control limits of {n}: need min < max, got [{lo / DEG:.4g}, {hi / DEG:.4g}] deg")
+            if lo < alo - 1e-9 or hi > ahi + 1e-9:
+                raise ControlLimitError(
+                    f"control limits of {n} [{lo / DEG:.4g}, {hi / DEG:.4g}] deg exceed the aircraft's "
+                    f"[{alo / DEG:.4g}, {ahi / DEG:.4g}] deg ({self.aircraft.name}); the recovery may only narrow "
+                    f"them: set [controls] {n}_deg inside the aircraft's limits, or widen them in aircraft.toml "
+                    "(within the tables' range)")
+        for n, v in zip(("de", "dr", "da"), self.initial.u[:3]):
+            alo, ahi = ac.limits[n]
+            if not (alo - 1e-9 <= v <= ahi + 1e-9):
+                raise ControlLimitError(
+                    f"initial spin: {n} = {v / DEG:.4g} deg is outside the aircraft's limits [{alo / DEG:.4g}, "
+                    f"{ahi / DEG:.4g}] deg ({self.aircraft.name}); set [initial_spin] {n}_deg inside them")
+        lo, hi = self.control_limits()["de"]
+        for key, v in (("standard_de_forward_deg", self.baselines.standard_de_forward),
+                       ("standard_pull_de_deg", self.baselines.standard_pull_de)):
+            if not (lo - 1e-9 <= v <= hi + 1e-9):
+                raise ControlLimitError(
+                    f"[baselines] {key} = {v / DEG:.4g} deg is outside the de limits [{lo / DEG:.4g}, "
+                    f"{hi / DEG:.4g}] deg of this problem; choose an elevator deflection inside them")
+        for n, r in (self.rate_limits or {}).items():
+            if n not in ac.rate_limits:
+                raise ControlLimitError(f"rate limits: unknown control {n!r}; known: {sorted(ac.rate_limits)}")
+            if not r > 0:
+                raise ControlLimitError(f"rate limit of {n} must be positive, got {r / DEG:.4g} deg/s; "
+                                        f"set [controls] {n}_rate_dps > 0")
 
     # ---- resolved limits (SI) -------------------------------------------------------------
     def control_limits(self) -> dict:
         lim = dict(self.aircraft.controls.limits)
         lim.update(self.limits or {})
         return lim
+
+    def resimulation_tolerance(self) -> dict:
+        """Allowed re-simulation mismatch per state group (defaults updated by ``resim_tolerance``)."""
+        tol = dict(RESIM_TOLERANCE)
+        tol.update(self.options.resim_tolerance or {})
+        return tol
 
     def control_rate_limits(self) -> dict:
         rl = dict(self.aircraft.controls.rate_limits)
@@ -186,7 +239,7 @@ _SECTIONS = {
     "weights": {"control_rate", "time"},
     "controls": {"de_deg", "dr_deg", "da_deg", "de_rate_dps", "dr_rate_dps", "da_rate_dps", "thrust_rate_Nps"},
     "transcription": {"N", "integrator", "substeps", "hessian", "max_iter", "tol", "fixed_point_tol",
-                      "print_level", "threads"},
+                      "print_level", "threads"} | {f"resim_tol_{k[4:]}" for k in RESIM_TOLERANCE},
     "baselines": {"standard_de_forward_deg", "standard_de_delay_s", "standard_stop_rate_radps",
                   "standard_pull_de_deg", "report_neutral_delay_s", "report_trim_speed_kt", "t_max_s"},
 }
@@ -266,7 +319,9 @@ def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
         max_iter=int(_num(tr, "max_iter", where, d.max_iter)), tol=_num(tr, "tol", where, d.tol),
         fixed_point_tol=_num(tr, "fixed_point_tol", where, d.fixed_point_tol),
         print_level=int(_num(tr, "print_level", where, d.print_level)),
-        threads=int(_num(tr, "threads", where, d.threads)))
+        threads=int(_num(tr, "threads", where, d.threads)),
+        resim_tolerance={k: _num(tr, f"resim_tol_{k[4:]}", where, None) for k in RESIM_TOLERANCE
+                         if f"resim_tol_{k[4:]}" in tr})
     b = cfg.get("baselines", {})
     db = BaselineOptions()
     bo = BaselineOptions(
@@ -277,6 +332,13 @@ def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
         report_neutral_delay_s=_num(b, "report_neutral_delay_s", where, db.report_neutral_delay_s),
         report_trim_speed_mps=_num(b, "report_trim_speed_kt", where, db.report_trim_speed_mps / KT) * KT,
         t_max_s=_num(b, "t_max_s", where, db.t_max_s))
+    try:
+        return _problem(cfg, where, path, aircraft, init, term, pl, limits, rates, c, opts, bo)
+    except ControlLimitError as exc:
+        raise ProblemFileError(f"{where}: {exc}") from None
+
+
+def _problem(cfg, where, path, aircraft, init, term, pl, limits, rates, c, opts, bo):
     tm, w = cfg.get("time", {}), cfg.get("weights", {})
     dflt = RecoveryProblem.__dataclass_fields__
     return RecoveryProblem(

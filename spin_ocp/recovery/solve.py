@@ -10,7 +10,10 @@ Stages (one NLP graph and one Ipopt solver, built once; stages change bounds and
 
 Honesty check (Dymos style): the optimal control history, piecewise linear as transcribed, is
 fed to the adaptive CVODES simulator with the *full* model (not the NLP's cut fixed point) from
-the same spin; the state mismatch against the optimiser's nodes is reported per group.
+the same spin; the state mismatch against the optimiser's nodes is reported per group and judged
+against the problem's tolerance (``RecoveryProblem.resimulation_tolerance()``, defaults 0.5 deg,
+0.02 rad/s, 0.2 m/s, 2 m): ``summary()['resimulation_ok']`` and :attr:`RecoveryResult.trusted`,
+with a printed WARNING when it is exceeded.
 
 Infeasible problems raise :class:`RecoveryInfeasibleError` naming the terminal conditions that
 stayed violated (positive slacks), the largest constraint violations at Ipopt's last iterate,
@@ -77,6 +80,23 @@ class RecoveryResult:
     mismatch: dict = field(default_factory=dict)
     baselines: dict = field(default_factory=dict)
 
+    def resimulation_check(self) -> tuple:
+        """(ok, exceeded): the re-simulation mismatch against the problem's tolerance
+        (:meth:`RecoveryProblem.resimulation_tolerance`); ok is None when not re-simulated, and
+        exceeded lists ``"key value > tolerance"`` for each group beyond it."""
+        if self.resim is None or not self.mismatch:
+            return None, []
+        tol = self.problem.resimulation_tolerance()
+        exceeded = [f"{k} {self.mismatch[k]:.3g} > {v:g}" for k, v in tol.items()
+                    if not self.mismatch.get(k, float("inf")) <= v]
+        return not exceeded, exceeded
+
+    @property
+    def trusted(self) -> bool:
+        """True when an adaptive re-simulation of the optimal controls reproduces the optimiser's
+        trajectory within the problem's tolerance (False if it does not, or was not run)."""
+        return self.resimulation_check()[0] is True
+
     @property
     def altitude_lost_m(self) -> float:
         return float(self.x[0, IX["altitude"]] - np.min(self.x[:, IX["altitude"]]))
@@ -108,6 +128,9 @@ class RecoveryResult:
             "hessian": self.hessian,
             "stages": [s.__dict__ for s in self.stages],
             "resimulation_mismatch": self.mismatch,
+            "resimulation_tolerance": pr.resimulation_tolerance(),
+            "resimulation_ok": self.resimulation_check()[0],
+            "resimulation_exceeded": self.resimulation_check()[1],
             "initial_spin": self.spin.describe(),
             "formulation": pr.describe(),
         }
@@ -258,6 +281,11 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
         res = RecoveryResult(**{**res.__dict__, "resim": traj, "mismatch": mm})
         say("re-simulation mismatch (adaptive CVODES, full model): " +
             ", ".join(f"{k} {v:.3g}" for k, v in mm.items() if k.startswith("max_")))
+        ok, exceeded = res.resimulation_check()
+        if not ok:
+            say("WARNING: the re-simulated optimal controls do not reproduce the optimiser's trajectory ("
+                + "; ".join(exceeded) + "); the result is not trusted: raise [transcription] N or substeps, "
+                "or use integrator = \"cvodes\"")
     return res
 
 

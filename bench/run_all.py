@@ -1,0 +1,278 @@
+"""All spin_ocp benchmarks side by side, in one run on this machine: medians and ratios.
+
+    python bench/run_all.py [--quick] [--out bench/results/all.json]
+
+Rows (see bench/README.md):
+
+1. one RK4 step (dt 0.01): generated C in a C loop, CasADi VM (``map(1000)``, per step),
+   JSBSim ``run()`` (c172x and the linear-aero twin tests/jsbsim_model) called from Python;
+2. 70 s: ``run_manoeuvre`` of problems/hill_martin_manoeuvre.toml (trim, stall search,
+   pre-stall and main simulation; the aircraft tables loaded once before), the bare main
+   ``simulate`` call (CVODES), 7000 C / VM RK4 steps, and JSBSim flying 70 s;
+3. steady-spin trim: Ipopt exact derivatives vs scipy least_squares finite differences;
+4. recovery OCP: Ipopt solve time at N = 40 (and N = 100 unless --quick);
+5. continuation: equilibria per second along the delta_r branch from the flat spin.
+
+Writes bench/results/all.json (medians, ratios, repeats, machine). Never part of pytest.
+Default run about 4-6 minutes on 2 CPUs (about 35 s of it compiling the C model); --quick
+about 1.5-2 minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+import bench_codegen  # noqa: E402
+import bench_jsbsim_anchor  # noqa: E402
+import bench_recovery  # noqa: E402
+import bench_spin_trim  # noqa: E402
+
+JSBSIM_DT = 1 / 120  # c172x's default rate; both JSBSim models flown at it
+
+
+def cpu_model():
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine_info():
+    import casadi
+    import jsbsim
+    import numpy
+    import scipy
+
+    return {"platform": platform.platform(), "machine": platform.machine(), "cpu_model": cpu_model(),
+            "cpu_count": os.cpu_count(), "python": platform.python_version(), "casadi": casadi.__version__,
+            "jsbsim": getattr(jsbsim, "__version__", "?"), "numpy": numpy.__version__, "scipy": scipy.__version__}
+
+
+def med(xs):
+    return statistics.median(xs)
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+# --- 2: the 70 s manoeuvre ------------------------------------------------------------------------
+
+def bench_manoeuvre(repeats):
+    """Median wall time of run_manoeuvre and of its bare main simulate call (s), first run apart."""
+    import spin_ocp.simulate as sim_mod
+    from spin_ocp import load_aircraft
+    from spin_ocp.manoeuvre import load_manoeuvre, run_manoeuvre
+
+    problem = load_manoeuvre(ROOT / "problems" / "hill_martin_manoeuvre.toml")
+    load_aircraft(problem.aircraft)  # the one-off table load, outside the timing
+    calls = []
+    orig = sim_mod.simulate
+
+    def spy(*a, **k):
+        calls.append((a, k))
+        return orig(*a, **k)
+
+    sim_mod.simulate = spy  # run_manoeuvre imports simulate from the module at call time
+    try:
+        walls = []
+        for _ in range(repeats + 1):  # the first run (CasADi function construction warm-up) apart
+            calls.clear()
+            t0 = time.perf_counter()
+            traj, summary = run_manoeuvre(problem)
+            walls.append(time.perf_counter() - t0)
+    finally:
+        sim_mod.simulate = orig
+    a, k = calls[-1]  # the main 70 s simulation (the pre-stall one stops at the stall)
+    bare = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        tr = orig(*a, **k)
+        bare.append(time.perf_counter() - t0)
+    return {"run_manoeuvre_s": med(walls[1:]), "run_manoeuvre_runs_s": walls[1:], "first_run_s": walls[0],
+            "simulate_s": med(bare), "simulate_runs_s": bare, "repeats": repeats,
+            "t_final_s": float(tr.t[-1]) if hasattr(tr, "t") else problem.t_final,
+            "simulate_calls_per_run_manoeuvre": len(calls)}
+
+
+# --- 5: continuation ------------------------------------------------------------------------------
+
+def bench_continuation(repeats):
+    """Points per second of continue_spin in dr from the flat spin (de = dr = -25 deg) to dr = 0."""
+    import numpy as np
+
+    from spin_ocp import load_aircraft
+    from spin_ocp.dynamics import SpinModel
+    from spin_ocp.spin.continuation import continue_spin
+    from spin_ocp.spin.modes import ModeFinder, find_spin_modes
+    from spin_ocp.units import ft2m
+
+    model = SpinModel(load_aircraft("wamira_like"))
+    u = np.radians([-25.0, -25.0, 0.0, 0.0])
+    h = ft2m(10000.0)
+    finder = ModeFinder(model)
+    t0 = time.perf_counter()
+    modes = find_spin_modes(model, u, h, finder=finder)
+    t_modes = time.perf_counter() - t0
+    flat = max(modes, key=lambda m: m.alpha)
+    continue_spin(model, u, h, flat.z, "dr", 0.0, finder=finder)  # warm-up
+    walls, npts, reason = [], [], ""
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        br = continue_spin(model, u, h, flat.z, "dr", 0.0, finder=finder)
+        walls.append(time.perf_counter() - t0)
+        npts.append(len(br.mu))
+        reason = br.stop_reason
+    rates = [n / w for n, w in zip(npts, walls)]
+    return {"points_per_s": med(rates), "rates": rates, "wall_s": med(walls), "points": npts[-1],
+            "repeats": repeats, "start_alpha_deg": float(np.degrees(flat.alpha)), "start_stable": bool(flat.stable),
+            "dr_end_deg": float(np.degrees(br.mu[-1])), "stop_reason": reason, "find_spin_modes_s": t_modes}
+
+
+# --- table ----------------------------------------------------------------------------------------
+
+def fmt_t(s):
+    if s is None:
+        return "-"
+    if s < 1e-3:
+        return f"{s * 1e6:.2f} us"
+    if s < 1:
+        return f"{s * 1e3:.2f} ms"
+    return f"{s:.2f} s"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, recovery at N = 40 only (~2 min)")
+    ap.add_argument("--out", default=str(HERE / "results" / "all.json"))
+    args = ap.parse_args(argv)
+    q = args.quick
+    R = {"steps": 5 if q else 7, "jsbsim": 3 if q else 7, "manoeuvre": 3 if q else 5, "trim_starts": 20 if q else 50,
+         "recovery_runs": {40: 1} if q else {40: 3, 100: 2}, "continuation": 3 if q else 5}
+    machine = machine_info()
+    machine["load_average_before"] = list(os.getloadavg())
+    wall0 = time.perf_counter()
+    log(f"machine: {machine['cpu_model']}, {machine['cpu_count']} CPUs, load {machine['load_average_before']}")
+
+    log("[1] generating and compiling the C model (one-off, not timed in the table) ...")
+    ctx = bench_codegen.prepare("wamira_like")
+    log(f"    generate {ctx['generate_s']:.1f} s, make -O3 {ctx['make_O3_s']:.1f} s; timing C / VM steps ...")
+    st = bench_codegen.measure_steps(ctx, repeats=R["steps"], with_jsbsim=False)
+    if ctx["tmp"] is not None:
+        ctx["tmp"].cleanup()
+    log("    JSBSim ...")
+    js = {m: bench_jsbsim_anchor.jsbsim_step_time(m, dt=JSBSIM_DT, repeats=R["jsbsim"])
+          for m in ("c172x", "spin_linear")}
+    log("[2] manoeuvre ...")
+    man = bench_manoeuvre(R["manoeuvre"])
+    log("[3] spin trim ...")
+    trim_summary, trim_ratio, _ = bench_spin_trim.measure(R["trim_starts"])
+    log("[4] recovery OCP ...")
+    rec = [row for n, runs in R["recovery_runs"].items()
+           for row in bench_recovery.measure([n], runs, verbose=False)]
+    log("[5] continuation ...")
+    cont = bench_continuation(R["continuation"])
+    machine["load_average_after"] = list(os.getloadavg())
+    total = time.perf_counter() - wall0
+
+    c, vm = st["c_step_s"], st["vm_step_s"]
+    jc, jl = js["c172x"], js["spin_linear"]
+    ip, sp = trim_summary["ipopt_exact"], trim_summary["scipy_least_squares_fd"]
+    ref70 = jc["flight"]
+    rows = [  # (section, what, median, unit-kind, repeats, ratio, ratio meaning)
+        ("1", "generated C RK4 step (C loop)", c, "t", R["steps"], 1.0, "/ C step"),
+        ("1", "CasADi VM RK4 step (map(1000), per step)", vm, "t", R["steps"], vm / c, "/ C step"),
+        ("1", "CasADi VM RK4 step (one Python call)", st["vm_single_s"], "t", 200, st["vm_single_s"] / c, "/ C step"),
+        ("1", "JSBSim c172x run() step (dt 1/120)", jc["step"], "t", R["jsbsim"], jc["step"] / c, "/ C step"),
+        ("1", "JSBSim spin_linear run() step (dt 1/120)", jl["step"], "t", R["jsbsim"], jl["step"] / c, "/ C step"),
+        ("2", "run_manoeuvre, Hill & Martin 70 s", man["run_manoeuvre_s"], "t", R["manoeuvre"],
+         man["run_manoeuvre_s"] / ref70, "/ JSBSim c172x 70 s"),
+        ("2", "bare simulate (CVODES) main 70 s call", man["simulate_s"], "t", R["manoeuvre"],
+         man["simulate_s"] / ref70, "/ JSBSim c172x 70 s"),
+        ("2", "generated C RK4, 7000 steps", st["c_70_s"], "t", R["steps"], st["c_70_s"] / ref70, "/ JSBSim c172x 70 s"),
+        ("2", "CasADi VM mapaccum(7000)", st["vm_70_s"], "t", 3, st["vm_70_s"] / ref70, "/ JSBSim c172x 70 s"),
+        ("2", "JSBSim c172x flying 70 s (8400 run())", ref70, "t", R["jsbsim"], 1.0, "/ JSBSim c172x 70 s"),
+        ("2", "JSBSim spin_linear flying 70 s (8400 run())", jl["flight"], "t", R["jsbsim"], jl["flight"] / ref70,
+         "/ JSBSim c172x 70 s"),
+        ("3", f"spin trim Ipopt exact (success {ip['success_rate']:.0%})", ip["median_time_s"], "t", ip["n"], 1.0,
+         "/ Ipopt trim"),
+        ("3", f"spin trim scipy least_squares FD (success {sp['success_rate']:.0%})", sp["median_time_s"], "t",
+         sp["n"], trim_ratio, "/ Ipopt trim"),
+    ]
+    rec40 = rec[0]["median_solve_time_s"]
+    for r in rec:
+        rows.append(("4", f"recovery OCP N={r['N']} Ipopt ({statistics.median(r['iterations']):.0f} it)",
+                     r["median_solve_time_s"], "t", r["runs"], r["median_solve_time_s"] / rec40, "/ N=40"))
+    per_pt = cont["wall_s"] / cont["points"]
+    rows.append(("5", f"continuation dr branch ({cont['points']} pts), points/s", cont["points_per_s"], "rate",
+                 cont["repeats"], per_pt / ip["median_time_s"], "s/pt / Ipopt trim"))
+
+    lines = [f"{'#':2s} {'benchmark':50s} {'median':>11s} {'reps':>5s} {'ratio':>9s}  ratio of",
+             "-" * 100]
+    for sec, what, value, kind, n, ratio, meaning in rows:
+        v = f"{value:.1f} /s" if kind == "rate" else fmt_t(value)
+        lines.append(f"{sec:2s} {what:50s} {v:>11s} {n:>5d} {ratio:>9.3g}  {meaning}")
+    lines.append("-" * 100)
+    lines.append(f"{machine['cpu_model']}, {machine['cpu_count']} CPUs, {machine['platform']}; Python "
+                 f"{machine['python']}, casadi {machine['casadi']}, jsbsim {machine['jsbsim']}")
+    la, lb = machine["load_average_before"], machine["load_average_after"]
+    lines.append(f"load average (1/5/15 min) before {la[0]:.2f}/{la[1]:.2f}/{la[2]:.2f}, after "
+                 f"{lb[0]:.2f}/{lb[1]:.2f}/{lb[2]:.2f}; {'--quick' if q else 'default'} run took {total:.0f} s "
+                 f"(C compile {ctx['make_O3_s']:.0f} s)")
+    table = "\n".join(lines)
+    print(table)
+
+    from spin_ocp.results import write_json
+
+    data = {
+        "what": "spin_ocp benchmarks side by side, one run; SYNTHETIC Wamira-like tables",
+        "mode": "quick" if q else "default", "total_wall_s": total, "machine": machine, "repeats": R,
+        "medians": {
+            "rk4_step_s": {"c_loop": c, "casadi_vm_map1000": vm, "casadi_vm_single_call": st["vm_single_s"],
+                           "jsbsim_c172x_run": jc["step"], "jsbsim_spin_linear_run": jl["step"]},
+            "sim_70s_s": {"run_manoeuvre": man["run_manoeuvre_s"], "simulate_cvodes": man["simulate_s"],
+                          "c_rk4_7000": st["c_70_s"], "casadi_vm_mapaccum7000": st["vm_70_s"],
+                          "jsbsim_c172x": jc["flight"], "jsbsim_spin_linear": jl["flight"]},
+            "spin_trim_s": {"ipopt_exact": ip["median_time_s"], "scipy_least_squares_fd": sp["median_time_s"]},
+            "recovery_solve_s": {str(r["N"]): r["median_solve_time_s"] for r in rec},
+            "continuation_points_per_s": cont["points_per_s"],
+        },
+        "ratios": {
+            "vm_over_c_step": vm / c, "jsbsim_c172x_over_c_step": jc["step"] / c,
+            "jsbsim_spin_linear_over_c_step": jl["step"] / c, "vm_over_c_70s": st["vm_70_s"] / st["c_70_s"],
+            "run_manoeuvre_over_jsbsim_c172x_70s": man["run_manoeuvre_s"] / ref70,
+            "simulate_over_jsbsim_c172x_70s": man["simulate_s"] / ref70,
+            "run_manoeuvre_over_jsbsim_spin_linear_70s": man["run_manoeuvre_s"] / jl["flight"],
+            "simulate_over_jsbsim_spin_linear_70s": man["simulate_s"] / jl["flight"],
+            "c_rk4_70s_over_jsbsim_c172x_70s": st["c_70_s"] / ref70,
+            "scipy_fd_over_ipopt_trim": trim_ratio,
+            **({"recovery_N100_over_N40": rec[1]["median_solve_time_s"] / rec40} if len(rec) > 1 else {}),
+            "continuation_time_per_point_over_ipopt_trim": per_pt / ip["median_time_s"],
+        },
+        "details": {"codegen": {k: ctx[k] for k in ("c_file_bytes", "generate_s", "make_O3_s")},
+                    "jsbsim": js, "manoeuvre": man, "spin_trim": trim_summary, "recovery": rec,
+                    "continuation": cont},
+        "table": table,
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(out, data)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
