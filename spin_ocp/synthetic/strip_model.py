@@ -87,13 +87,6 @@ class StripParameters:
     ct_sep_amp: float = 0.350          # residual forward chord force, separated; TUNED: spin alpha
     ct_sep_alpha_rad: float = 52.5 * _DEG      # local angle where it collapses; TUNED (49 deg, v1)
     ct_sep_width_rad: float = 6.0 * _DEG       # width of the collapse (3 deg v1: too sharp for the 10 deg table grid)
-    # post-stall normal-force "hump" of the WING section (v3): just past the stall break the
-    # separated normal force stays above the plateau curve by up to cn_dip_amp and falls to
-    # it around cn_dip_alpha_rad, so C_N decreases with alpha over the stall region
-    # (dC_N/dalpha < 0 -> wing autorotation, Cl_Omega* > 0 at alpha ~ 20-35 deg)
-    cn_dip_amp: float = 0.0
-    cn_dip_alpha_rad: float = 28.0 * _DEG      # local angle where the hump has fallen halfway
-    cn_dip_width_rad: float = 3.0 * _DEG       # width of that fall
 
     # --- tailplane --------------------------------------------------------------------
     n_tail_strips: int = 6             # per semispan
@@ -279,7 +272,6 @@ def strip_geometry(params: StripParameters) -> dict:
                                 p.fin_alpha_stall_rad)
     g["tau"] = per_kind(p.aileron_tau, p.elevator_tau, p.rudder_tau)
     g["kappa"] = per_kind(p.aileron_kappa, p.elevator_kappa, p.rudder_kappa)
-    g["dip_amp"] = per_kind(p.cn_dip_amp, 0.0, 0.0)   # post-stall hump: wing sections only
     # ailerons only act on aileron strips; flap effectiveness zero elsewhere is handled by ka=0
 
     # fuselage -----------------------------------------------------------------------------
@@ -304,7 +296,7 @@ def _logistic(x):
 
 
 def section_coefficients(alpha, delta, lift_slope, alpha_stall, tau, kappa, params,
-                         stall_width=None, dip_amp=0.0):
+                         stall_width=None):
     """Section normal force, chordwise force (positive towards the leading edge) and
     centre-of-pressure position (fraction of chord from the leading edge).
 
@@ -324,16 +316,6 @@ def section_coefficients(alpha, delta, lift_slope, alpha_stall, tau, kappa, para
     sin_sep = np.sin(a_sep)
     cn_sep = p.cn_sep_amp * sin_sep * (sin_sep**2 + p.cn_sep_eps**2) ** (-0.5 * p.cn_sep_power)
     cn_sep = cn_sep * (1.0 + p.cn_sep_eps**2) ** (0.5 * p.cn_sep_power)  # =amp at 90 deg
-    if np.any(np.asarray(dip_amp) != 0.0):
-        # hump between the stall and cn_dip_alpha (odd, 2*pi periodic: functions of sin^2 and
-        # a smooth sign); the rising edge is the stall blend itself, so the attached branch
-        # (glide) is untouched
-        s2sep = sin_sep**2
-        s2d = np.sin(p.cn_dip_alpha_rad) ** 2
-        fall = _logistic((s2d - s2sep) / (np.sin(2.0 * p.cn_dip_alpha_rad) * p.cn_dip_width_rad))
-        rise = _logistic((s2sep - s2s) / (np.sin(2.0 * alpha_stall) * width))
-        sgn = sin_sep / np.sqrt(s2sep + p.cn_sep_eps**2)
-        cn_sep = cn_sep + dip_amp * sgn * rise * fall
     s2c = np.sin(p.ct_sep_alpha_rad) ** 2
     ct_sep = p.ct_sep_amp * np.cos(a_sep) * _logistic(
         (s2c - sin_sep**2) / (np.sin(2.0 * p.ct_sep_alpha_rad) * p.ct_sep_width_rad))
@@ -380,7 +362,7 @@ def body_coefficients(params: StripParameters, alpha, beta, p_hat, q_hat, r_hat,
     alpha_loc = alpha_geo - g["downwash"] * eps
     delta = g["ke"] * de[..., None] + g["kr"] * dr[..., None] + g["ka"] * da[..., None]
     cn, ct, xcp = section_coefficients(alpha_loc, delta, g["lift_slope"], g["alpha_stall"],
-                                       g["tau"], g["kappa"], pr, dip_amp=g["dip_amp"])
+                                       g["tau"], g["kappa"], pr)
     # tailplane wake on the lower fin at positive high alpha
     wake = _logistic((sa - np.sin(pr.fin_shield_alpha_rad))
                      / (pr.fin_shield_width_rad * np.cos(pr.fin_shield_alpha_rad)))
