@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ControlLimitError, SpinOcpError, TrimError
+from ..spin.trim import pro_spin_sign, spin_trim
 from ..units import DEG
 
 CONTROLS = ("de", "dr", "da")
@@ -55,13 +56,11 @@ def initial_spin_state(model, initial) -> SpinStart:
     spin (alpha 50 deg, Omega 2.7 rad/s in the pro-spin sense). Raises :class:`TrimError` when no
     steady spin is found there.
     """
-    from ..spin.trim import spin_trim
-
     u = initial.u
     if initial.state is not None:
         x = np.asarray(initial.state, float)
         return SpinStart(x, u, "explicit state", float("nan"), model.output_dict(x, u))
-    sgn = -1.0 if u[1] > 0 else 1.0  # starboard spin for dr < 0 (REFERENCE section 2)
+    sgn = pro_spin_sign(u[1])
     guess = np.array([45.0, 50 * DEG, -5 * DEG * sgn, 2.7 * sgn, -40 * DEG, 0.0])
     try:
         mode = spin_trim(model, u, initial.altitude_m, guess)
@@ -191,16 +190,16 @@ def _baseline_control(value, name, lim, key):
 
 
 def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
-    """Standard recovery: full anti-spin rudder, stick forward ``standard_de_delay_s`` later,
-    controls neutral once the rotation stops (yaw rate |r| < standard_stop_rate), then pull out with
+    """Standard recovery (PARE): ailerons neutral and full anti-spin rudder at once, stick forward
+    ``standard_de_delay_s`` later, controls neutral once the rotation stops (yaw rate |r| < standard_stop_rate), then pull out with
     ``standard_pull_de`` until level flight. Controls move at the rate limits."""
     bo, rl = problem.baselines, problem.control_rate_limits()
     lim = problem.control_limits()
     u0 = spin.u
-    anti = lim["dr"][1] if u0[1] < 0 else lim["dr"][0]  # full opposite rudder
+    anti = lim["dr"][1] if pro_spin_sign(u0[1]) > 0 else lim["dr"][0]  # full opposite rudder
     de_fwd = _baseline_control(bo.standard_de_forward, "de", lim, "standard_de_forward_deg")
     de_pull = _baseline_control(bo.standard_pull_de, "de", lim, "standard_pull_de_deg")
-    kt, ku = _per_control_knots([(0.0, {"dr": anti}), (bo.standard_de_delay_s, {"de": de_fwd})], u0, rl)
+    kt, ku = _per_control_knots([(0.0, {"dr": anti, "da": 0.0}), (bo.standard_de_delay_s, {"de": de_fwd})], u0, rl)
     t_min = bo.standard_de_delay_s + 0.5
 
     def stopped(t, x, y):
@@ -220,7 +219,7 @@ def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
     # one trajectory from one schedule: re-simulate the whole recovery from the spin
     sim = simulate_piecewise_linear(model, spin.x, kt_all, ku_all, bo.t_max_s, dt_out, "standard recovery",
                                     _stop_when_level(problem.terminal.gamma_min, t_stop))
-    desc = (f"dr -> {anti / DEG:+.0f} deg at t=0, de -> {de_fwd / DEG:+.0f} deg at {bo.standard_de_delay_s:g} s, "
+    desc = (f"da -> 0 and dr -> {anti / DEG:+.0f} deg at t=0, de -> {de_fwd / DEG:+.0f} deg at {bo.standard_de_delay_s:g} s, "
             f"neutral when yaw rate |r| < {bo.standard_stop_rate:g} rad/s (t={t_stop:.2f} s), pull de -> "
             f"{bo.standard_pull_de / DEG:+.0f} deg 0.5 s later, until gamma >= 0; rate-limited")
     return _finish("standard", sim, kt_all, ku_all, bo.standard_stop_rate, problem.terminal.gamma_min, desc)
