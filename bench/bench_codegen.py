@@ -17,15 +17,15 @@ Writes ``bench/results/codegen.json`` (medians, ratios, machine). Takes about a 
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from machine import machine_info
 
 import numpy as np
 
@@ -58,34 +58,9 @@ static double bench(const char* name, fun_t f, work_t wk, int n_in, long n, int 
   free(arg); free(res); free(iw); free(w);
   return best;
 }
-/* the table calls of one evaluation of spin_f, in its order (cache effects included) */
-static double bench_mix(int n_it, long n, int reps) {
-  casadi_real in[8] = {0.1, -0.2, 0.05, 0.8, 0.3, 0, 0, 0}, out[16], acc = 0, best = 1e30;
-  casadi_real w[4096]; casadi_int iw[512];
-  const casadi_real* arg[16]; casadi_real* res[16];
-  long k; int i, r;
-  arg[0] = in; res[0] = out;
-  for (r = 0; r < reps; ++r) {
-    double t0 = now();
-    for (k = 0; k < n; ++k) {
-      in[4] = 0.3 + 1e-6 * (k & 255);
-      for (i = 0; i < n_it; ++i) {
-        tab_base_xz(arg, res, iw, w, 0); acc += out[0];
-        tab_aileron_xz(arg, res, iw, w, 0); acc += out[0];
-      }
-      tab_base(arg, res, iw, w, 0); tab_aileron(arg, res, iw, w, 0); tab_damping(arg, res, iw, w, 0);
-      acc += out[0];
-    }
-    double t = (now() - t0) / n; if (t < best) best = t;
-  }
-  printf("mix_per_f %.6g %g\n", 1e9 * best, acc);
-  return best;
-}
 int main(int argc, char** argv) {
   long n = 200000;
-  int n_it = argc > 1 ? atoi(argv[1]) : 13;
   BENCH_CALLS
-  bench_mix(n_it, 2000, 5);
   return 0;
 }
 """
@@ -180,25 +155,31 @@ def _bench_jsbsim(jsbsim, repeats):
 
 
 def bench_tables(aircraft, out, n_it):
-    """ns per evaluation of each table (with its input clamping) and of spin_f, in C."""
+    """ns per evaluation, in C, of each table (with its input clamping) and of the alpha-dot loop
+    of one ``f`` (the (Cx, Cz) tables contracted to Omega* once, then ``n_it`` 1-D B-splines)."""
     import casadi as ca
 
     aero = aircraft.aero
-    tabs = {"base": aero.base, "base_xz": aero.base_xz, "aileron": aero.aileron,
-            "aileron_xz": aero.aileron_xz, "damping": aero.damping_table}
+
+    def loop(*x):
+        g = aero.rotary_xz_in_omega(*x[:5])
+        return sum(g(x[5] + 1e-3 * i) for i in range(n_it))
+
+    tabs = {"base": (5, aero.base), "aileron": (3, aero.aileron), "damping": (2, aero.damping_table),
+            "alpha_dot_loop": (6, loop)}
     gen = ca.CodeGenerator("tables_gen.c", {"with_header": True})
     calls = []
-    for name, tab in tabs.items():
+    for name, (n_in, tab) in tabs.items():
         # inputs in [-0.45, 0.45] (rad, Omega*): inside the tested ranges
-        x = ca.MX.sym("x", len(tab.axes))
+        x = ca.MX.sym("x", n_in)
         gen.add(ca.Function(f"tab_{name}", [x], [tab(*ca.vertsplit(x))]))
-        calls.append(f'bench("{name}", tab_{name}, tab_{name}_work, {len(tab.axes)}, n, 5);')
+        calls.append(f'bench("{name}", tab_{name}, tab_{name}_work, {n_in}, n, 5);')
     gen.generate(str(out) + "/")
     src = TABLE_BENCH_C.replace("BENCH_CALLS", "\n  ".join(calls))
     (out / "bench_tables.c").write_text(src)
     run(["gcc", "-O3", "-fPIC", "-o", "bench_tables", "bench_tables.c", "tables_gen.c", "-lm"], out)
     res = {}
-    for ln in run([str(out / "bench_tables"), str(n_it)], out).splitlines():
+    for ln in run([str(out / "bench_tables")], out).splitlines():
         name, ns, _ = ln.split()
         res[name] = float(ns)
     return res
@@ -221,7 +202,7 @@ def prepare(aircraft_name="wamira_like", out=None):
     else:
         out = Path(out)
     t0 = time.perf_counter()
-    codegen.generate_c(aircraft, out, force=True)
+    codegen.generate_c(aircraft, out, force=tmp is not None)  # never overwrite a user's folder
     t_gen = time.perf_counter() - t0
     t0 = time.perf_counter()
     codegen.build(out)
@@ -251,8 +232,6 @@ def main(argv=None):
     ap.add_argument("--aircraft", default="wamira_like")
     args = ap.parse_args(argv)
 
-    import casadi as ca
-
     from spin_ocp.dynamics import SpinModel
 
     ctx = prepare(args.aircraft, args.out)
@@ -265,15 +244,10 @@ def main(argv=None):
     tdir.mkdir(exist_ok=True)
     n_it = SpinModel(aircraft).iterations
     tabs = bench_tables(aircraft, tdir, n_it)
-    per_f = {"base": 1, "aileron": 1, "damping": 1, "base_xz": n_it, "aileron_xz": n_it}
-    table_ns_per_step = 4 * sum(per_f[k] * tabs[k] for k in per_f)  # each table hot in cache
-    mix_ns_per_step = 4 * tabs["mix_per_f"]  # the tables of spin_f called in turn
+    table_ns_per_step = 4 * sum(tabs.values())  # 4 f per RK4 step, each table hot in cache
 
     res = {
-        "machine": {"processor": platform.processor(), "machine": platform.machine(),
-                    "cpu_count": os.cpu_count(), "python": platform.python_version(),
-                    "casadi": ca.__version__, "numpy": np.__version__, "platform": platform.platform(),
-                    "load_average_1_5_15": list(os.getloadavg())},
+        "machine": machine_info(),
         "aircraft": aircraft.name, "label": aircraft.label,
         "codegen": {"c_file_bytes": c_size, "generate_s": t_gen, "make_O3_s": t_build},
         "rk4_step_s": {"c_loop": c_step * 1e-9, "casadi_vm_map1000": vm_step,
@@ -283,17 +257,14 @@ def main(argv=None):
                       "jsbsim_c172x_default_dt": js["sim70_s"] if js else None},
         "jsbsim": js,
         "tables_ns_per_eval_c": tabs,
-        "table_evals_per_rk4_step": {k: 4 * v for k, v in per_f.items()},
-        "tables_ns_per_rk4_step_isolated": table_ns_per_step,
-        "tables_ns_per_rk4_step_in_turn": mix_ns_per_step,
+        "tables_ns_per_rk4_step": table_ns_per_step,
         "alpha_dot_iterations": n_it,
     }
     ratios = {"vm_over_c_step": vm_step / (c_step * 1e-9), "vm_over_c_70s": vm_70 / c_70}
     if js:
         ratios.update({"jsbsim_over_c_step": js["step_s"] / (c_step * 1e-9),
                        "jsbsim_over_c_70s": js["sim70_s"] / c_70})
-    ratios["tables_share_of_c_step_isolated"] = table_ns_per_step / c_step
-    ratios["tables_share_of_c_step_in_turn"] = mix_ns_per_step / c_step
+    ratios["tables_share_of_c_step"] = table_ns_per_step / c_step
     res["ratios"] = ratios
 
     print(f"C file {c_size / 1e6:.1f} MB; generate {t_gen:.1f} s; make (-O3) {t_build:.1f} s")
@@ -306,13 +277,9 @@ def main(argv=None):
         print(f"{'JSBSim c172x run() dt ' + format(js['dt_s'], '.4g'):34s}{js['step_s'] * 1e6:11.2f} us"
               f"{js['sim70_s'] * 1e3:15.2f} ms   C/JSBSim = {1 / ratios['jsbsim_over_c_step']:.1f} per step, "
               f"{1 / ratios['jsbsim_over_c_70s']:.1f} per 70 s ({js['steps_70s']} JSBSim steps, 7000 C steps)")
-    print("one table evaluation in C (ns): " + ", ".join(f"{k} {v:.0f}" for k, v in tabs.items()
-                                                         if k != "mix_per_f"))
-    print(f"tables per RK4 step ({4 * (3 + 2 * n_it)} evaluations, {n_it} alpha-dot iterations per f): "
-          f"{table_ns_per_step / 1e3:.1f} us from the isolated times "
-          f"({100 * ratios['tables_share_of_c_step_isolated']:.0f}% of the C step), "
-          f"{mix_ns_per_step / 1e3:.1f} us called in turn as in spin_f "
-          f"({100 * ratios['tables_share_of_c_step_in_turn']:.0f}%)")
+    print("one evaluation in C (ns): " + ", ".join(f"{k} {v:.0f}" for k, v in tabs.items()))
+    print(f"tables per RK4 step (4 f, {n_it} alpha-dot iterations per f): {table_ns_per_step / 1e3:.1f} us "
+          f"({100 * ratios['tables_share_of_c_step']:.0f}% of the C step)")
     print(f"load average during the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     path = HERE / "results" / "codegen.json"
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
+
+from machine import machine_line
 
 REPO = Path(__file__).resolve().parent.parent
 MODEL_DIR = REPO / "tests" / "jsbsim_model"
@@ -78,29 +78,13 @@ def jsbsim_step_time(model="spin_linear", dt=1 / 240, repeats=5, steps=2000, fli
             "flight": statistics.median(flight_t), "flight_s": flight_s, "repeats": repeats}
 
 
-def machine():
-    """One line describing the machine and versions."""
-    import jsbsim
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{cpu}, {os.cpu_count()} cpus, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}, jsbsim {jsbsim.__version__}")
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--aircraft", default="c172x", help="shipped JSBSim aircraft for the second row")
     ap.add_argument("--dt", type=float, default=1 / 240)
     a = ap.parse_args(argv)
-    print("machine:", machine())
+    print("machine:", machine_line())
     for model in ("spin_linear", a.aircraft):
         r = jsbsim_step_time(model, dt=a.dt, repeats=a.repeats)
         print(f"{model:12s} dt {r['dt']:.6f} s: median step {r['step'] * 1e6:8.2f} us, "

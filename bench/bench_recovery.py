@@ -10,29 +10,13 @@ standard-recovery guess (baselines and re-simulation excluded from the timing). 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
 
+from machine import machine_info
+
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import casadi
-
-    return {"node": platform.node(), "cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "casadi": casadi.__version__, "system": platform.platform(),
-            "load_average_1min_at_start": os.getloadavg()[0] if hasattr(os, "getloadavg") else None}
 
 
 def measure(Ns=(40, 100), runs=3, limited_memory=False, verbose=True):
@@ -86,7 +70,7 @@ def main(argv=None):
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, {"benchmark": "optimal spin recovery, direct multiple shooting (RK4, 2 substeps)",
                      "problem": "problems/recovery_min_altitude.toml (Table-1 spin, SYNTHETIC tables)",
-                     "machine": machine(), "results": rows,
+                     "machine": machine_info(), "results": rows,
                      "note": "Ipopt wall time of the homotopy stages; the machine is shared, see load average"})
     print(out)
 

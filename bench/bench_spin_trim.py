@@ -19,6 +19,8 @@ import platform
 import time
 from pathlib import Path
 
+from machine import machine_info
+
 import numpy as np
 from scipy.optimize import least_squares
 
@@ -93,8 +95,7 @@ def main(argv=None):
             "data": "SYNTHETIC Wamira-like tables (strip-theory model), not Wamira wind-tunnel data",
             "starts_box": "alpha 40-60 deg, V 35-60 m/s, Omega* 0.2-0.45, beta -10-0 deg, theta alpha-90+-5 deg, "
                           "phi -10-5 deg",
-            "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                        "python": platform.python_version(), "cpu_count": os.cpu_count()},
+            "machine": machine_info(),
             "summary": summary, "median_time_ratio_scipy_over_ipopt": ratio, "runs": rows}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_json(args.out, data)

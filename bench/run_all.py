@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import time
@@ -36,29 +35,9 @@ import bench_codegen  # noqa: E402
 import bench_jsbsim_anchor  # noqa: E402
 import bench_recovery  # noqa: E402
 import bench_spin_trim  # noqa: E402
+from machine import machine_info  # noqa: E402
 
 JSBSIM_DT = 1 / 120  # c172x's default rate; both JSBSim models flown at it
-
-
-def cpu_model():
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def machine_info():
-    import casadi
-    import jsbsim
-    import numpy
-    import scipy
-
-    return {"platform": platform.platform(), "machine": platform.machine(), "cpu_model": cpu_model(),
-            "cpu_count": os.cpu_count(), "python": platform.python_version(), "casadi": casadi.__version__,
-            "jsbsim": getattr(jsbsim, "__version__", "?"), "numpy": numpy.__version__, "scipy": scipy.__version__}
 
 
 def med(xs):

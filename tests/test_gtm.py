@@ -380,3 +380,17 @@ def test_nasa_target_with_free_controls(aircraft):
     lim = aircraft.controls.limits
     assert np.all(r["u"][:3] >= [lim[n][0] - 1e-9 for n in ("de", "dr", "da")])
     assert dr > 30 and da > 5 and de > -10  # pro-spin rudder, ailerons with the spin, elevator near neutral
+
+
+def test_recovery_ocp_from_stable_spin(aircraft):
+    """problems/gtm_recovery.toml at N = 20 (RK4, 4 substeps): converges, beats the standard
+    recovery, and the adaptive re-simulation reproduces it (docs/gtm.md, ~40 s)."""
+    from spin_ocp.recovery import load_recovery_problem, solve_recovery
+
+    pr = load_recovery_problem(REPO / "problems" / "gtm_recovery.toml", aircraft=aircraft).with_options(N=20)
+    res = solve_recovery(pr, progress=None)
+    assert res.ipopt_status == "Solve_Succeeded"
+    std = res.baselines["standard"].altitude_lost_m
+    assert res.altitude_lost_m < 0.8 * std  # 136 m vs 228 m
+    assert res.trusted, res.resimulation_check()[1]
+    assert abs(res.x[-1, 5]) <= 0.1 + 1e-6 and np.degrees(res.x[-1, 1]) <= 12 + 1e-6

@@ -495,7 +495,7 @@ def import_gtm(mat_path, out_dir, force=False, grid=None) -> Path:
     ``grid`` overrides entries of :data:`DEFAULT_GRID` (degrees; also 'alpha', 'omega_star').
     """
     from ..aerodata.database import write_database
-    from ..results import OutputExistsError
+    from ..results import output_dir
 
     out = Path(out_dir).expanduser()
     root = _repository_root()
@@ -503,11 +503,7 @@ def import_gtm(mat_path, out_dir, force=False, grid=None) -> Path:
         raise SpinOcpError(f"{out}: inside the spin_ocp repository ({root}); NASA's data (NOSA 1.3) "
                            "must not be written there. Choose an output folder outside it, e.g. ~/spin_ocp_aircraft/gtm_t2")
     gtm = read_gtm_mat(mat_path)
-    if out.exists() and not out.is_dir():
-        raise OutputExistsError(f"{out} exists and is not a folder; choose another --out")
-    clash = [n for n in OUTPUT_NAMES if (out / n).exists()]
-    if clash and not force:
-        raise OutputExistsError(f"{out} already holds {clash}; choose another --out or pass --force to overwrite")
+    out = output_dir(out, OUTPUT_NAMES, force)
     g = {**DEFAULT_GRID, **(grid or {})}
     db = build_database(gtm, g)
     alpha_deg = db.base_breakpoints[3] / DEG
@@ -518,7 +514,6 @@ def import_gtm(mat_path, out_dir, force=False, grid=None) -> Path:
     comment = (f"NASA GTM T2 aero data, converted by spin_ocp.importers.gtm from {SOURCE_PATH} "
                f"(sha256 {gtm.sha256}).\n{LICENCE}. {NASA_NOTICE}\n"
                "Modified: see CHANGELOG.md. Moments about the c.g. (21.99 % MAC), body axes.")
-    out.mkdir(parents=True, exist_ok=True)
     write_database(processed, db, comment, overwrite=force)
     (out / "aircraft.toml").write_text(_aircraft_toml(g))
     (out / "NOSA_NOTICE.md").write_text(_notice_md(gtm.sha256))

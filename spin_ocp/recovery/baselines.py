@@ -92,11 +92,11 @@ def simulate_piecewise_linear(model, x0, knots_t, knots_u, t_final, dt_out=0.05,
     # validated against the aircraft's travel and thrust limits (ControlLimitError otherwise); the
     # knots' slopes are the caller's (rate limited against the problem's limits), so no ramps here
     sched = ControlSchedule.build(model.aircraft, kt, ku, rate_limits=False)
-    vstop = None
-    if stop is not None:
-        def vstop(t, X, Y):
-            return np.array([bool(stop(ti, xi, yi)) for ti, xi, yi in zip(np.atleast_1d(t), X, Y)])
-    traj = simulate(model, x0, sched, t_final, dt_out=dt_out, rtol=rtol, atol=atol, stop=vstop)
+    def vstop(t, X, Y):
+        return np.array([bool(stop(ti, xi, yi)) for ti, xi, yi in zip(np.atleast_1d(t), X, Y)])
+
+    traj = simulate(model, x0, sched, t_final, dt_out=dt_out, rtol=rtol, atol=atol,
+                    stop=None if stop is None else vstop)
     traj.metadata["label"] = label
     return traj
 
