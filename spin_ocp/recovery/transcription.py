@@ -224,7 +224,10 @@ def build_nlp(problem, x0, u0, model=None) -> MultipleShootingNLP:
     hess = "limited-memory" if opt.integrator == "cvodes" else opt.hessian
     ipopt = {"max_iter": opt.max_iter, "tol": opt.tol, "print_level": opt.print_level, "sb": "yes",
              "hessian_approximation": hess, "mu_strategy": "adaptive", "constr_viol_tol": 1e-7,
-             "acceptable_tol": 1e-4, "acceptable_iter": 10, "nlp_scaling_method": "gradient-based"}
+             "acceptable_tol": 1e-4, "acceptable_iter": 10, "nlp_scaling_method": "gradient-based",
+             # Ipopt relaxes bounds by ~1e-8 internally; project the answer back inside them, so
+             # controls on their travel limits pass the re-simulation's limit check exactly
+             "honor_original_bounds": "yes"}
     solver = ca.nlpsol("spin_recovery", "ipopt", {"x": w, "p": rho, "f": J, "g": g},
                        {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
     g_fn = ca.Function("recovery_g", [w], [g])
