@@ -13,6 +13,8 @@ which depends on the lift read at Omega* = Omega b / 2V. That loop is solved by 
 iteration: its gain is k = (rho S b / 4 m) |dC_L/dOmega*| |tan beta| (about 1e-3), so after n
 iterations the error is at most k^n / (1 - k) times the first correction; ``SpinModel`` picks
 n from a bound on k (:func:`fixed_point_iterations`) and reports the residual as an output.
+Only Omega* changes between iterations, so the (Cx, Cz) tables are contracted over their other
+axes once and each iteration evaluates an exact 1-D B-spline in Omega*.
 The disturbance rates p0 = p - Omega cos(a)cos(b), q0 = q - Omega sin(b), r0 = r - Omega sin(a)cos(b)
 produce moments only, through the damping tables.
 """
@@ -28,7 +30,7 @@ import numpy as np
 from .atmosphere import RHO0_KGPM3, density
 from .errors import ConvergenceError
 from .frames import dcm_body_from_ned, euler_from_quaternion, quaternion_from_euler
-from .units import G0
+from .units import DEG, G0
 
 STATE_NAMES = ("V", "alpha", "beta", "p", "q", "r", "q0", "q1", "q2", "q3", "north", "east", "altitude")
 STATE_UNITS = ("mps", "rad", "rad", "radps", "radps", "radps", "", "", "", "", "m", "m", "m")
@@ -46,7 +48,7 @@ IY = {n: i for i, n in enumerate(OUTPUT_NAMES)}
 QUAT_GAIN = 1.0  #: 1/s, drives |q| back to 1 (zero effect on the unit sphere)
 
 
-BETA_BOUND = math.radians(45.0)  #: |beta| up to which the iteration count guarantees the tolerance
+BETA_BOUND = 45.0 * DEG  #: |beta| up to which the iteration count guarantees the tolerance
 RHO_BOUND = RHO0_KGPM3  #: kg/m^3, densest air the bound allows (sea-level ISA)
 SPLINE_MARGIN = 1.25  #: covers the B-spline's overshoot of dC_L/dOmega* between grid points
 
@@ -62,13 +64,14 @@ def alpha_dot_gain_bound(aircraft, aero, beta_max=BETA_BOUND):
 
 
 def fixed_point_iterations(gain_bound, tol=1e-12):
-    """Iterations n with gain_bound**n <= tol (the alpha-dot loop's error bound), at least 2."""
+    """Iterations n with k^n / (1 - k) <= tol, k = gain_bound: the contraction's error bound
+    relative to the first correction (|Omega_1 - Omega_0| = |alpha-dot sin beta|); at least 2."""
     if not 0.0 <= gain_bound < 1.0:
         raise ConvergenceError(f"alpha-dot fixed point does not contract (gain bound {gain_bound:.3g} >= 1): "
                                "check the tables' dC_L/dOmega* (max_lift_rate) and the aircraft's mass")
     if gain_bound == 0.0:
         return 2
-    return max(2, math.ceil(math.log(tol) / math.log(gain_bound)))
+    return max(2, math.ceil(math.log(tol * (1.0 - gain_bound)) / math.log(gain_bound)))
 
 
 def make_state(V, alpha, beta=0.0, p=0.0, q=0.0, r=0.0, phi=0.0, theta=0.0, psi=0.0,
