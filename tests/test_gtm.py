@@ -287,7 +287,9 @@ def test_nothing_written_under_repository(imported):
     skip = {".git", ".pytest_cache", "__pycache__", ".venv", "node_modules"}
     found = []
     for root, dirs, files in os.walk(REPO):
-        dirs[:] = [d for d in dirs if d not in skip]
+        # virtual environments (CI's .venv-ci holds scipy's own test .mat files) are not the repository's
+        dirs[:] = [d for d in dirs if d not in skip and not d.startswith(".venv")
+                   and not (Path(root) / d / "pyvenv.cfg").exists()]
         found += [Path(root) / f for f in files if f == "NOSA_NOTICE.md" or f.endswith(".mat")
                   or f.startswith("base_de") and "gtm" in root.lower()]
     assert found == []
