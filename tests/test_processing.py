@@ -362,3 +362,16 @@ def test_failed_forced_synthetic_build_keeps_raw_and_processed(tmp_path, monkeyp
         _quiet(build_tables, folder, force=True, progress=lambda m: None)
     assert _snapshot(folder / "raw") == raw_before and _snapshot(folder / "processed") == out_before
     assert sorted(p.name for p in folder.iterdir()) == ["aircraft.toml", "metadata.toml", "processed", "raw"]
+
+
+def test_shipped_tables_are_what_the_generator_and_processing_give(tmp_path):
+    """tables/wamira_like/ is not stale: regenerating raw runs and processing them reproduces it."""
+    shipped = Path(__file__).resolve().parents[1] / "tables" / "wamira_like"
+    wl.write_raw_runs(tmp_path / "raw")
+    for f in sorted((shipped / "raw").glob("*.csv")):
+        assert (tmp_path / "raw" / f.name).read_text() == f.read_text(), f"stale raw run {f.name}"
+    db, _ = process(tmp_path / "raw")
+    ship = load_database(shipped / "processed")
+    assert np.abs(db.base - ship.base).max() < 1e-8  # files carry 10 significant digits
+    assert np.abs(db.aileron - ship.aileron).max() < 1e-8
+    assert np.abs(db.damping - ship.damping).max() < 1e-8
