@@ -130,15 +130,18 @@ class Aircraft:
 def _need(d, key, where):
     if key not in d:
         raise AircraftError(f"{where}: missing key '{key}'")
-    val = d[key]
+    return d[key]
+
+
+def _number(d, key, where):
+    val = _need(d, key, where)
     if isinstance(val, bool) or not isinstance(val, (int, float)):
-        if not isinstance(val, (list, str)):
-            raise AircraftError(f"{where}: key '{key}' must be a number, got {val!r}")
-    return val
+        raise AircraftError(f"{where}: key '{key}' must be a number, got {val!r}")
+    return float(val)
 
 
 def _positive(d, key, where):
-    val = float(_need(d, key, where))
+    val = _number(d, key, where)
     if not val > 0:
         raise AircraftError(f"{where}: '{key}' must be positive, got {val}")
     return val
@@ -189,7 +192,7 @@ def load_aircraft(name_or_path) -> Aircraft:
     _check_keys(m, ("mass_kg", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2", "Ixz_kgm2", "xcg_cbar"), where + " [mass]")
     mass = MassProperties(*(_positive(m, k, where + " [mass]") for k in ("mass_kg", "Ixx_kgm2", "Iyy_kgm2",
                                                                          "Izz_kgm2")),
-                          Ixz=float(m.get("Ixz_kgm2", 0.0)), xcg_cbar=float(m.get("xcg_cbar", float("nan"))))
+                          Ixz=_number(m, "Ixz_kgm2", where + " [mass]") if "Ixz_kgm2" in m else 0.0, xcg_cbar=float(m.get("xcg_cbar", float("nan"))))
     ev = np.linalg.eigvalsh(mass.inertia)
     if ev.min() <= 0 or 2 * ev.max() > ev.sum() + 1e-9:
         raise AircraftError(f"{where} [mass]: inertia tensor is not physical (principal moments {ev}); "
@@ -203,9 +206,12 @@ def load_aircraft(name_or_path) -> Aircraft:
         limits[n] = (lim[0] * DEG, lim[1] * DEG)
         rates[n] = _positive(c, f"{n}_rate_dps", where + " [controls]") * DEG
     _check_keys(t, ("max_N",), where + " [thrust]")
-    thrust = Thrust(float(_need(t, "max_N", where + " [thrust]")))
+    thrust = Thrust(_number(t, "max_N", where + " [thrust]"))
+    if thrust.max_N < 0:
+        raise AircraftError(f"{where} [thrust]: 'max_N' must be >= 0, got {thrust.max_N}")
     _check_keys(e, ("n_max", "n_min", "Vne_mps"), where + " [envelope]")
-    envelope = Envelope(_positive(e, "n_max", where), float(_need(e, "n_min", where)), _positive(e, "Vne_mps", where))
+    we = where + " [envelope]"
+    envelope = Envelope(_positive(e, "n_max", we), _number(e, "n_min", we), _positive(e, "Vne_mps", we))
     _check_keys(a, ("database", "damping"), where + " [aero]")
     damping = a.get("damping", "diagonal")
     if damping not in ("diagonal", "full"):

@@ -77,3 +77,15 @@ def test_control_limits_beyond_the_tables_are_refused(copy_dir):
     ac = load_aircraft(copy_dir)
     with pytest.raises(AircraftError, match="control limits of dr .* exceed the table range"):
         ac.aero
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ("max_N = 6000.0", "max_N = -1.0", "'max_N' must be >= 0"),
+    ("max_N = 6000.0", "max_N = \"lots\"", "'max_N' must be a number"),
+    ("n_min = -3.0", "n_min = [1, 2]", r"\[envelope\]: key 'n_min' must be a number"),
+])
+def test_non_numeric_or_negative_values_are_refused(copy_dir, old, new, message):
+    f = copy_dir / "aircraft.toml"
+    f.write_text(f.read_text().replace(old, new))
+    with pytest.raises(AircraftError, match=message):
+        load_aircraft(copy_dir)

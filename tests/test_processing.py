@@ -129,7 +129,7 @@ def test_unrepairable_matrix_names_the_gap(tmp_path):
 
 
 # ------------------------------------------------------------------ synthetic strip-theory model
-wl = pytest.importorskip("spin_ocp.synthetic.wamira_like")
+from spin_ocp.synthetic import wamira_like as wl  # noqa: E402
 
 
 def _quiet(fn, *a, **kw):
