@@ -89,7 +89,7 @@ def test_zero_force_state_derivative_is_pure_kinematics(rigid_models):
 
 def test_alpha_dot_fixed_point_residual_over_the_envelope(model):
     rng = np.random.default_rng(7)
-    n = 400
+    n = 3000
     X = np.empty((13, n))
     U = np.empty((4, n))
     lim = model.aircraft.controls.limits
