@@ -51,40 +51,24 @@ def log(msg):
 # --- 2: the 70 s manoeuvre ------------------------------------------------------------------------
 
 def bench_manoeuvre(repeats):
-    """Median wall time of run_manoeuvre and of its bare main simulate call (s), first run apart."""
-    import spin_ocp.simulate as sim_mod
+    """Median wall time of run_manoeuvre and of its main 70 s simulate call (s), first run apart.
+
+    The simulate call's own wall time is in the trajectory metadata (``summary['simulation']``).
+    """
     from spin_ocp import load_aircraft
     from spin_ocp.manoeuvre import load_manoeuvre, run_manoeuvre
 
     problem = load_manoeuvre(ROOT / "problems" / "hill_martin_manoeuvre.toml")
     load_aircraft(problem.aircraft)  # the one-off table load, outside the timing
-    calls = []
-    orig = sim_mod.simulate
-
-    def spy(*a, **k):
-        calls.append((a, k))
-        return orig(*a, **k)
-
-    sim_mod.simulate = spy  # run_manoeuvre imports simulate from the module at call time
-    try:
-        walls = []
-        for _ in range(repeats + 1):  # the first run (CasADi function construction warm-up) apart
-            calls.clear()
-            t0 = time.perf_counter()
-            traj, summary = run_manoeuvre(problem)
-            walls.append(time.perf_counter() - t0)
-    finally:
-        sim_mod.simulate = orig
-    a, k = calls[-1]  # the main 70 s simulation (the pre-stall one stops at the stall)
-    bare = []
-    for _ in range(repeats):
+    walls, bare = [], []
+    for _ in range(repeats + 1):  # the first run (CasADi function construction warm-up) apart
         t0 = time.perf_counter()
-        tr = orig(*a, **k)
-        bare.append(time.perf_counter() - t0)
+        _, summary = run_manoeuvre(problem)
+        walls.append(time.perf_counter() - t0)
+        bare.append(summary["simulation"]["wall_time_s"])
     return {"run_manoeuvre_s": med(walls[1:]), "run_manoeuvre_runs_s": walls[1:], "first_run_s": walls[0],
-            "simulate_s": med(bare), "simulate_runs_s": bare, "repeats": repeats,
-            "t_final_s": float(tr.t[-1]) if hasattr(tr, "t") else problem.t_final,
-            "simulate_calls_per_run_manoeuvre": len(calls)}
+            "simulate_s": med(bare[1:]), "simulate_runs_s": bare[1:], "repeats": repeats,
+            "t_final_s": problem.t_final}
 
 
 # --- 5: continuation ------------------------------------------------------------------------------
