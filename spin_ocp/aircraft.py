@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
@@ -99,7 +99,6 @@ class Aircraft:
     envelope: Envelope
     database_dir: Path
     damping: str = "diagonal"
-    extra: dict = field(default_factory=dict)
 
     @cached_property
     def database(self):

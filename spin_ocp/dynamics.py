@@ -207,6 +207,10 @@ class SpinModel:
 
     def steady_f(self):
         """xdot with alpha-dot fixed to 0 in the aerodynamics (trim form): Function (x, u) -> xdot."""
+        return self._steady_f
+
+    @cached_property
+    def _steady_f(self) -> ca.Function:
         x, u = ca.MX.sym("x", 13), ca.MX.sym("u", 4)
         return ca.Function("f_steady", [x, u], [self._terms(x, u, alpha_dot_override=0.0)["xdot"]],
                            ["x", "u"], ["xdot"])

@@ -55,16 +55,6 @@ def quaternion_from_euler(phi, theta, psi):
     return lib.vertcat(*q) if lib is not np else np.array(q)
 
 
-def body_velocity(V, alpha, beta, lib=np):
-    """Body-axis velocity components (u, v, w) from airspeed and flow angles."""
-    return (V * lib.cos(alpha) * lib.cos(beta), V * lib.sin(beta), V * lib.sin(alpha) * lib.cos(beta))
-
-
-def wind_x_in_body(alpha, beta, lib=np):
-    """Unit vector along the velocity (wind x-axis) in body components."""
-    return (lib.cos(alpha) * lib.cos(beta), lib.sin(beta), lib.sin(alpha) * lib.cos(beta))
-
-
 def gravity_direction_body(phi, theta, lib=np):
     """k_B: the NED down unit vector in body axes, from bank and pitch."""
     return (-lib.sin(theta), lib.sin(phi) * lib.cos(theta), lib.cos(phi) * lib.cos(theta))

@@ -134,14 +134,19 @@ def test_committed_model_is_generated(tmp_path):
         "regenerate: python tests/jsbsim_model/jsbsim_linear.py"
 
 
-@pytest.mark.parametrize("case", ["gentle", "spin"])
-def test_forces_and_moments_match_at_the_initial_state(case, tmp_path):
-    """One-point check of the conventions: body forces (X forward, Y right, Z down) and moments."""
+def _case_setup(case, tmp_path):
+    """Case config, aircraft (with the case's Ixz), linear aero and the JSBSim root it is written to."""
     _jsbsim()
     cfg = CASES[case]
     ac = _aircraft(cfg["Ixz"])
     aero = LinearAero.for_aircraft(ac)
-    root = J.write_aircraft(tmp_path, ac, aero)
+    return cfg, ac, aero, J.write_aircraft(tmp_path, ac, aero)
+
+
+@pytest.mark.parametrize("case", ["gentle", "spin"])
+def test_forces_and_moments_match_at_the_initial_state(case, tmp_path):
+    """One-point check of the conventions: body forces (X forward, Y right, Z down) and moments."""
+    cfg, ac, aero, root = _case_setup(case, tmp_path)
     fdm = J.make_fdm(root)
     J.set_controls(fdm, *cfg["controls"])
     J.set_ic(fdm, **cfg["ic"])
@@ -158,11 +163,7 @@ def test_forces_and_moments_match_at_the_initial_state(case, tmp_path):
 
 @pytest.mark.parametrize("case", ["gentle", "spin"])
 def test_trajectory_matches_jsbsim(case, tmp_path):
-    _jsbsim()
-    cfg = CASES[case]
-    ac = _aircraft(cfg["Ixz"])
-    aero = LinearAero.for_aircraft(ac)
-    root = J.write_aircraft(tmp_path, ac, aero)
+    cfg, ac, aero, root = _case_setup(case, tmp_path)
     t0 = time.perf_counter()
     t, xj, _ = J.fly(root, cfg["ic"], cfg["controls"], T=T_END, dt=DT, record_every=24)
     assert t[-1] == pytest.approx(T_END, abs=1e-9)

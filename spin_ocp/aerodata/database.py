@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TableError
+from ..results import OutputExistsError
 from ..units import rad2deg
 from .tables import (DAMPING_FULL, FORCE_MOMENT, MIN_BREAKPOINTS, assemble, check_breakpoints,
                      check_unique_names, config_tag, read_block, write_block)
@@ -126,5 +127,5 @@ def write_database(folder, db: AeroDatabase, comment, overwrite=False):
     if not overwrite:
         for job in jobs:
             if job[0].exists():
-                raise FileExistsError(f"{job[0]} exists; pass overwrite=True (CLI: --force) to replace it")
+                raise OutputExistsError(f"{job[0]} exists; pass overwrite=True (CLI: --force) to replace it")
     return [write_block(path, cfg, a, o, vals, comment, overwrite) for path, cfg, a, o, vals in jobs]

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TableError
+from ..results import OutputExistsError
 from ..units import DEG, rad2deg
 
 #: physical quantity -> {unit suffix: factor to SI}
@@ -243,7 +244,7 @@ def write_block(path, config_deg, alpha_rad, omega_star, values, comment, overwr
     """
     path = Path(path)
     if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite=True (CLI: --force) to replace it")
+        raise OutputExistsError(f"{path} exists; pass overwrite=True (CLI: --force) to replace it")
     path.parent.mkdir(parents=True, exist_ok=True)
     names = list(values)
     header = [f"{k}_deg" for k in config_deg] + ["alpha_deg", "omega_star"] + names

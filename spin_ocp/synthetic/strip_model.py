@@ -239,21 +239,10 @@ def strip_geometry(params: StripParameters) -> dict:
             kr=-1.0, shield=shield)
 
     cols = list(zip(*rows))
-    g = {
-        "r": np.array(cols[0]),
-        "et": np.array(cols[1]),
-        "en": np.array(cols[2]),
-        "chord": np.array(cols[3]),
-        "width": np.array(cols[4]),
-        "incidence": np.array(cols[5]),
-        "kind": np.array(cols[6], dtype=int),
-        "ke": np.array(cols[7]),
-        "kr": np.array(cols[8]),
-        "ka": np.array(cols[9]),
-        "eta": np.array(cols[10]),
-        "shield": np.array(cols[11]),
-        "downwash": np.array(cols[12]),
-    }
+    names = ("r", "et", "en", "chord", "width", "incidence", "kind", "ke", "kr", "ka", "eta", "shield",
+             "downwash")  # the order of add()'s row tuple
+    g = {n: np.array(c) for n, c in zip(names, cols)}
+    g["kind"] = g["kind"].astype(int)
     # rotate the section axes by the incidence (leading edge up) about the spanwise axis, so
     # the section forces act along the true chord and normal of the rigged surface
     ci = np.cos(g["incidence"])[:, None]
