@@ -12,6 +12,7 @@ import os
 import tomllib
 from dataclasses import dataclass
 from functools import cached_property
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -19,9 +20,22 @@ import numpy as np
 from .errors import AircraftError, ControlLimitError
 from .units import DEG
 
-#: where the shipped aircraft live: the repository's tables/ folder (spin_ocp is installed from a
-#: clone, ``pip install -e .``); the environment variable SPIN_OCP_TABLES can point elsewhere
-TABLES_DIR = Path(os.environ.get("SPIN_OCP_TABLES", Path(__file__).resolve().parent.parent / "tables"))
+
+def shipped_tables_dir() -> Path:
+    """Folder of the shipped aircraft: $SPIN_OCP_TABLES if set, else the package data
+    ``spin_ocp/tables`` of an installed wheel (found through ``importlib.resources``), else the
+    repository's top-level ``tables/`` (a clone or an editable install, where that folder is the
+    source the wheel's copy is built from)."""
+    if os.environ.get("SPIN_OCP_TABLES"):
+        return Path(os.environ["SPIN_OCP_TABLES"])
+    packaged = Path(str(resources.files("spin_ocp") / "tables"))
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parent.parent / "tables"
+
+
+#: where the shipped aircraft live (see :func:`shipped_tables_dir`), resolved once at import
+TABLES_DIR = shipped_tables_dir()
 CONTROLS = ("de", "dr", "da")
 
 
@@ -164,8 +178,9 @@ def resolve_folder(name_or_path) -> Path:
         return cand
     if not TABLES_DIR.is_dir():
         raise AircraftError(f"unknown aircraft '{name_or_path}': the shipped aircraft folder {TABLES_DIR} does not "
-                            "exist (install spin_ocp from a clone with 'pip install -e .', or set "
-                            "SPIN_OCP_TABLES to a tables/ folder, or pass the path of a folder with aircraft.toml)")
+                            "exist (reinstall spin_ocp: its wheel carries them as "
+                            "spin_ocp/tables; or set SPIN_OCP_TABLES to a tables/ folder, or pass the path of a folder "
+                            "with aircraft.toml)")
     known = sorted(d.name for d in TABLES_DIR.iterdir() if (d / "aircraft.toml").exists())
     raise AircraftError(f"unknown aircraft '{name_or_path}': no aircraft.toml there or in {TABLES_DIR}; "
                         f"shipped aircraft: {known}; or pass the path of a folder with aircraft.toml")
