@@ -113,6 +113,21 @@ class Aircraft:
     envelope: Envelope
     database_dir: Path
     damping: str = "diagonal"
+    #: declared in aircraft.toml [report_comparison]: this aircraft stands for the report's, so
+    #: spin-modes shows Hill & Martin's Table 1 beside its modes at the Table-1 controls
+    table1: bool = False
+    table1_caveat: str = ""  #: what the Table-1 agreement means for this aircraft's data
+
+    @cached_property
+    def data_statement(self) -> str:
+        """Where the aerodynamic data come from: ``statement`` of the folder's metadata.toml
+        (e.g. SYNTHETIC strip-theory tables, converted NASA data), else ``provenance``."""
+        try:
+            meta = tomllib.loads((self.folder / "metadata.toml").read_text())
+        except (OSError, tomllib.TOMLDecodeError):
+            meta = {}
+        statement = meta.get("statement")
+        return " ".join(statement.split()) if isinstance(statement, str) and statement.strip() else self.provenance
 
     @cached_property
     def database(self):
@@ -195,7 +210,7 @@ def load_aircraft(name_or_path) -> Aircraft:
     except tomllib.TOMLDecodeError as exc:
         raise AircraftError(f"{where}: not valid TOML ({exc})") from None
     sections = ("name", "title", "synthetic", "provenance", "geometry", "mass", "controls", "thrust",
-                "envelope", "aero")
+                "envelope", "aero", "report_comparison")
     _check_keys(cfg, sections, where)
     for s in ("geometry", "mass", "controls", "thrust", "envelope", "aero"):
         if not isinstance(cfg.get(s), dict):
@@ -230,7 +245,14 @@ def load_aircraft(name_or_path) -> Aircraft:
     damping = a.get("damping", "diagonal")
     if damping not in ("diagonal", "full"):
         raise AircraftError(f"{where} [aero]: damping must be 'diagonal' or 'full', got {damping!r}")
-    return Aircraft(name=str(cfg.get("name", folder.name)), folder=folder, title=str(cfg.get("title", folder.name)),
+    rc = cfg.get("report_comparison", {})
+    if not isinstance(rc, dict):
+        raise AircraftError(f"{where}: [report_comparison] must be a table")
+    _check_keys(rc, ("table1", "caveat"), where + " [report_comparison]")
+    if not isinstance(rc.get("table1", False), bool) or not isinstance(rc.get("caveat", ""), str):
+        raise AircraftError(f"{where} [report_comparison]: 'table1' must be true or false and 'caveat' a string")
+    return Aircraft(table1=rc.get("table1", False), table1_caveat=rc.get("caveat", ""),
+                    name=str(cfg.get("name", folder.name)), folder=folder, title=str(cfg.get("title", folder.name)),
                     synthetic=bool(cfg.get("synthetic", False)), provenance=str(cfg.get("provenance", "")),
                     geometry=geometry, mass=mass, controls=ControlLimits(limits, rates), thrust=thrust,
                     envelope=envelope, database_dir=folder / str(_need(a, "database", where + " [aero]")),

@@ -14,15 +14,24 @@ class TableError(SpinOcpError):
         super().__init__(msg + (f" ({hint})" if hint else ""))
 
 
+class InputError(SpinOcpError):
+    """A number given to spin_ocp (CLI argument, problem-file key, API argument) is refused: not a
+    finite number, outside its physical range, or a control outside the aircraft's travel.
+    ``name``, ``value`` and ``allowed`` say which, what it was and what is accepted
+    (see :mod:`spin_ocp.validation`)."""
+
+    name = value = allowed = None
+
+
 class AircraftError(SpinOcpError):
     """An aircraft definition (aircraft.toml or its folder) is missing or invalid."""
 
 
-class ProblemFileError(SpinOcpError):
+class ProblemFileError(InputError):
     """A problem file (TOML under problems/) is malformed."""
 
 
-class ControlLimitError(SpinOcpError):
+class ControlLimitError(InputError):
     """A control was asked for outside its limits."""
 
 

@@ -306,11 +306,14 @@ def simulate(model, x0, schedule, t_final, dt_out=0.05, rtol=1e-8, atol=1e-8, ch
     stop point). ``progress(t, x)`` is called after each chunk (at most ``chunk_s`` simulated
     seconds). Raises :class:`SpinOcpError` if CVODES fails, with the time reached.
     """
-    if not t_final > 0 or not dt_out > 0:
-        raise SpinOcpError(f"simulate: t_final ({t_final}) and dt_out ({dt_out}) must be positive")
-    x0 = np.asarray(x0, float).ravel().copy()
-    if x0.size != 13:
-        raise SpinOcpError(f"simulate: x0 must have 13 entries (dynamics.STATE_NAMES), got {x0.size}")
+    from . import validation as check
+
+    t_final = check.number("t_final", t_final, 0.0, unit="s", open_lo=True)
+    dt_out = check.number("dt_out", dt_out, 0.0, unit="s", open_lo=True)
+    rtol = check.number("rtol", rtol, 0.0, 1e-2, open_lo=True)
+    x0 = check.state("x0", x0).copy()
+    if not np.linalg.norm(x0[6:10]) > 0:
+        raise check.InputError("x0[6:10] = 0: the attitude quaternion is zero; allowed: a non-zero quaternion")
     x0[6:10] /= np.linalg.norm(x0[6:10])
     dae = _dae_function(model)
     opts = {"reltol": rtol, "abstol": atol, "max_num_steps": max_num_steps}

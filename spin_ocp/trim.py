@@ -21,7 +21,7 @@ Ipopt starts (harmless: Ipopt needs a starting point inside them, and the answer
 residuals alone).
 
 The altitude must be at or below the top of the atmosphere model
-(:data:`spin_ocp.atmosphere.H_MAX_M`, 11 000 m); above it :class:`TrimError` is raised.
+(:data:`spin_ocp.atmosphere.H_MAX_M`, 11 000 m); above it :class:`~spin_ocp.errors.InputError` is raised.
 
 The residual norm reported is the 2-norm of (V_dot [m/s^2], alpha_dot, beta_dot [rad/s],
 p_dot, q_dot, r_dot [rad/s^2]) in SI units; a trim is accepted when it is <= RESIDUAL_TOL.
@@ -131,17 +131,15 @@ def rectilinear_trim(model, V, altitude, thrust=0.0, guess=None, print_level=0) 
     clipped into the bounds before the solve -- only the starting point, never the answer.
     Raises :class:`TrimError` with ``.closest`` (a :class:`RectilinearTrim` with success False)
     when no trim exists inside the bounds (below the stall speed, or controls saturated), and
-    :class:`TrimError` (no ``.closest``) for an altitude above the atmosphere model's 11 000 m.
+    :class:`~spin_ocp.errors.InputError` for a speed, altitude or thrust outside its range
+    (:mod:`spin_ocp.validation`), before anything is built.
     """
-    from .atmosphere import check_altitude
+    from . import validation as check
 
     ac = model.aircraft
-    if not V > 0:
-        raise TrimError(f"airspeed must be positive, got V = {V} m/s")
-    if not 0.0 <= thrust <= ac.thrust.max_N:
-        raise TrimError(f"thrust {thrust} N is outside [0, {ac.thrust.max_N}] N of {ac.name}; "
-                        "choose a thrust inside the aircraft's range")
-    altitude = check_altitude(altitude, f"rectilinear trim of {ac.name}", TrimError)
+    V = check.airspeed("V", V)
+    altitude = check.altitude("altitude", altitude)
+    thrust = check.thrust(ac, "thrust", thrust)
     res_f, x_f, u_f = _trim_functions(model, V, altitude, thrust)
     lbz, ubz = _bounds(ac)
     if guess is None:

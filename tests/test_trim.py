@@ -8,7 +8,7 @@ import pytest
 
 from spin_ocp.atmosphere import density
 from spin_ocp.dynamics import IX, SpinModel
-from spin_ocp.errors import TrimError
+from spin_ocp.errors import InputError, TrimError
 from spin_ocp.simulate import ControlSchedule, simulate
 from spin_ocp.trim import RESIDUAL_TOL, rectilinear_trim
 from spin_ocp.units import DEG, FT, KT
@@ -83,10 +83,10 @@ def test_below_stall_speed_no_trim(model):
 
 
 def test_thrust_outside_range_is_refused(model):
-    with pytest.raises(TrimError, match="thrust"):
+    with pytest.raises(InputError, match="thrust"):
         rectilinear_trim(model, V90, H10K, -10.0)
 
 
 def test_altitude_above_atmosphere_model_is_refused(model):
-    with pytest.raises(TrimError, match=r"above 11000 m.*at or below 11000 m"):
+    with pytest.raises(InputError, match=r"altitude = 12000 m: outside its range; allowed: \[-500, 11000\] m"):
         rectilinear_trim(model, V90, 12000.0, 0.0)

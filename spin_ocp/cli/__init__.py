@@ -20,16 +20,43 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(f"{__name__}.{name}").add_parser(sub)
+    _add_output_options(parser)
     return parser
 
 
+def _add_output_options(parser):
+    """Give every runnable subcommand ``--quiet`` and ``--verbose`` (unless it has its own)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for p in action.choices.values():
+                _add_output_options(p)
+    if parser.get_default("func") is not None:
+        have = {s for a in parser._actions for s in a.option_strings}
+        if "--quiet" not in have:
+            parser.add_argument("--quiet", action="store_true", help="no progress bars or progress lines")
+        if "--verbose" not in have:
+            parser.add_argument("--verbose", action="store_true",
+                                help="show the solvers' logs (Ipopt iterations) and CasADi's own messages")
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``spin-ocp`` script; returns the exit code."""
+    """Entry point of the ``spin-ocp`` script; returns the exit code.
+
+    CasADi's own messages are hidden unless ``--verbose``; progress bars are drawn on a terminal
+    unless ``--quiet`` (:mod:`spin_ocp.progress`). A refused input or a failed solve prints one line
+    and returns 2.
+    """
+    from ..progress import progress_enabled
+    from ..solver_output import casadi_messages_hidden
+
     args = build_parser().parse_args(argv)
+    verbose, quiet = getattr(args, "verbose", False), getattr(args, "quiet", False)
     try:
-        args.func(args)
+        with casadi_messages_hidden(not verbose), progress_enabled(False if quiet else None):
+            args.func(args)
     except (SpinOcpError, OutputExistsError) as exc:
-        print(f"spin-ocp {args.command}: error: {exc}", file=sys.stderr)
+        msg = " ".join(str(exc).split())  # one line
+        print(f"spin-ocp {args.command}: error: {msg}", file=sys.stderr)
         return 2
     return 0
 

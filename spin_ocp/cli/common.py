@@ -21,3 +21,35 @@ def add_control_args(parser, de=-25.0, dr=-25.0, da=0.0, grid=False, note=""):
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
     parser.add_argument("--force", action="store_true", help="overwrite existing outputs")
     return parser
+
+
+def add_travel_arg(parser):
+    """Add ``--allow-outside-travel`` (controls beyond the aircraft's travel; outputs say so)."""
+    parser.add_argument("--allow-outside-travel", dest="allow_outside_travel", action="store_true",
+                        help="accept control deflections beyond the aircraft's travel (the tables are "
+                             "extrapolated; the outputs list such controls under outside_travel)")
+    return parser
+
+
+def checked_controls(args, aircraft, thrust_N=0.0):
+    """``(u, altitude_m, notes)`` from ``--de --dr --da --altitude-ft`` (and a thrust), each checked
+    by :mod:`spin_ocp.validation` under its option name; ``notes`` lists controls outside travel."""
+    from .. import validation as check
+
+    u, notes = check.controls(aircraft, [args.de, args.dr, args.da, thrust_N],
+                              names=("--de", "--dr", "--da", "--thrust-N"), unit="deg",
+                              allow_outside_travel=getattr(args, "allow_outside_travel", False))
+    return u, check.altitude("--altitude-ft", args.altitude_ft, "ft"), notes
+
+
+def say(args):
+    """The progress-line printer of a command: ``print`` (flushed), or None with ``--quiet``."""
+    if getattr(args, "quiet", False):
+        return None
+    return lambda *msg: print(*msg, flush=True)
+
+
+def note_outside_travel(notes):
+    """Print one line per control accepted outside its travel (``--allow-outside-travel``)."""
+    for n in notes:
+        print(f"NOTE: {n} (accepted with --allow-outside-travel; the tables are extrapolated there)")

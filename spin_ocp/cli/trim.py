@@ -19,17 +19,20 @@ def add_parser(subparsers):
 
 
 def cmd_rectilinear(args):
+    from .. import validation as check
     from ..aircraft import load_aircraft
     from ..dynamics import SpinModel
     from ..errors import TrimError
     from ..results import output_dir, write_json
     from ..trim import rectilinear_trim
-    from ..units import ft2m, kt2mps
 
-    out = output_dir(args.out, ["summary.json"], args.force)
     ac = load_aircraft(args.aircraft)
+    V = check.airspeed("--speed-kt", args.speed_kt, "kt")
+    h = check.altitude("--altitude-ft", args.altitude_ft, "ft")
+    thrust = check.thrust(ac, "--thrust", args.thrust)
+    out = output_dir(args.out, ["summary.json"], args.force)
     try:
-        tr = rectilinear_trim(SpinModel(ac), kt2mps(args.speed_kt), ft2m(args.altitude_ft), args.thrust)
+        tr = rectilinear_trim(SpinModel(ac), V, h, thrust, print_level=5 if args.verbose else 0)
     except TrimError as exc:
         if exc.closest is not None:
             write_json(out / "summary.json", {"trimmed": False, "error": str(exc),

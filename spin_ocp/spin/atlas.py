@@ -19,15 +19,20 @@ from ..units import deg2rad, rad2deg
 from .modes import DEFAULT_ALTITUDE_M
 
 
-def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False):
-    """One cell (runs in a worker): modes at (de, dr, da) rad as JSON-ready dicts (no CasADi objects)."""
+def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False, allow_outside_travel=False):
+    """One cell (runs in a worker): modes at (de, dr, da) rad as JSON-ready dicts (no CasADi objects).
+
+    CasADi's own messages are kept out of the worker's output (:mod:`spin_ocp.solver_output`)."""
     from ..aircraft import load_aircraft
     from ..dynamics import SpinModel
+    from ..solver_output import casadi_messages_hidden
     from .modes import find_spin_modes
 
     t0 = time.perf_counter()
     model = SpinModel(load_aircraft(aircraft_ref))
-    modes = find_spin_modes(model, [de, dr, da, 0.0], altitude_m, both_signs=both_signs)
+    with casadi_messages_hidden():
+        modes = find_spin_modes(model, [de, dr, da, 0.0], altitude_m, both_signs=both_signs,
+                                allow_outside_travel=allow_outside_travel)
     return {"de_deg": rad2deg(de), "dr_deg": rad2deg(dr), "da_deg": rad2deg(da),
             "modes": [m.to_json() for m in modes], "wall_time_s": time.perf_counter() - t0}
 
@@ -66,6 +71,28 @@ class Atlas:
                 "altitude_m": self.altitude_m, "cells": self.cells}
 
 
+def check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers=1, allow_outside_travel=False,
+                       names=("de", "dr", "da", "altitude_m", "workers")):
+    """Validated ``(de_deg, dr_deg)`` lists; raises :class:`~spin_ocp.errors.InputError` naming the
+    first refused value (``names`` are the names used in the messages, e.g. CLI options)."""
+    from .. import validation as check
+    from ..aircraft import load_aircraft
+
+    ac = load_aircraft(aircraft_ref)
+    grids = []
+    for key, name, values in (("de", names[0], de_deg), ("dr", names[1], dr_deg)):
+        values = list(np.atleast_1d(values))
+        if not values:
+            raise check.InputError(f"{name}: no values given; allowed: one or more deflections in deg")
+        for v in values:
+            check.control(ac, key, v, name, "deg", allow_outside_travel)
+        grids.append([float(v) for v in values])
+    check.control(ac, "da", da_deg, names[2], "deg", allow_outside_travel)
+    check.altitude(names[3], altitude_m)
+    check.integer(names[4], workers, 1)
+    return grids
+
+
 def make_executor(scheduler=None, workers=2):
     """(executor, closer): a Dask executor if ``scheduler`` is an address, else a process pool."""
     if scheduler:
@@ -78,12 +105,15 @@ def make_executor(scheduler=None, workers=2):
 
 
 def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTITUDE_M, executor=None, workers=2,
-               scheduler=None, progress=print, both_signs=False):
+               scheduler=None, progress=print, both_signs=False, allow_outside_travel=False):
     """Atlas over de x dr (degrees at this edge) at da; cells through ``executor`` (or a new one).
 
     ``aircraft_ref`` is a shipped aircraft name or a folder path (a string: workers load it).
+    Every grid value, the altitude and ``workers`` are checked before any worker starts
+    (:func:`check_atlas_inputs`). ``progress(message)`` receives one line per finished cell.
     """
-    de_deg, dr_deg = [float(v) for v in de_deg], [float(v) for v in dr_deg]
+    de_deg, dr_deg = check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers,
+                                        allow_outside_travel)
     own = executor is None
     closer = None
     if own:
@@ -91,7 +121,8 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTI
     try:
         keys = [(i, j) for i in range(len(de_deg)) for j in range(len(dr_deg))]
         futs = {executor.submit(atlas_cell, str(aircraft_ref), deg2rad(de_deg[i]), deg2rad(dr_deg[j]),
-                                deg2rad(float(da_deg)), float(altitude_m), both_signs): (i, j) for i, j in keys}
+                                deg2rad(float(da_deg)), float(altitude_m), both_signs,
+                                allow_outside_travel): (i, j) for i, j in keys}
         done = {}
         for n, fut in enumerate(cf.as_completed(futs), 1):
             done[futs[fut]] = res = fut.result()

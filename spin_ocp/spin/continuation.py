@@ -76,17 +76,23 @@ def _tangent(J, prev=None):
 
 
 def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, max_step=0.05,
-                  min_step=1e-4, max_points=400, finder=None, progress=None):
+                  min_step=1e-4, max_points=400, finder=None, progress=None, allow_outside_travel=False):
     """Continue a spin trim z0 (at control ``u``) in ``param`` until it reaches ``mu_end`` (rad).
 
     Starts in the direction of ``mu_end``; stops at ``mu_end`` (the last point is placed on it),
     after ``max_points``, or when the branch leaves the physical box. ``progress(i, mu, alpha)``
-    is called per point. Returns a :class:`Branch`.
+    is called per point. Returns a :class:`Branch`. ``u``, ``mu_end`` and the altitude are
+    checked first (:mod:`spin_ocp.validation`; :class:`~spin_ocp.errors.InputError`).
     """
+    from .. import validation as check
+
+    if param not in PARAM_INDEX:
+        raise check.InputError(f"param = {param!r}: unknown control; allowed: {sorted(PARAM_INDEX)}")
+    u, _ = check.controls(model.aircraft, u, allow_outside_travel=allow_outside_travel)
+    mu_end, _ = check.control(model.aircraft, param, mu_end, "mu_end", allow_outside_travel=allow_outside_travel)
+    altitude_m = check.altitude("altitude_m", altitude_m)
+    z0 = check.state("z0", z0, n=6)
     finder = finder or ModeFinder(model)
-    u = np.asarray(u, float).ravel()
-    if u.size == 3:
-        u = np.append(u, 0.0)
     k = PARAM_INDEX[param]
     mu0 = u[k]
     lo, hi = finder.trimmer.bounds(np.sign(z0[3]))

@@ -65,9 +65,9 @@ def eigen_summary(ev):
 class ModeFinder:
     """CasADi objects for mode search and stability of one model (build once per process)."""
 
-    def __init__(self, model):
+    def __init__(self, model, ipopt_options=None):
         self.model = model
-        self.trimmer = SpinTrimmer(model)
+        self.trimmer = SpinTrimmer(model, ipopt_options)
         self.f8 = reduced_dynamics(model)
 
     def stability(self, mode):
@@ -117,16 +117,20 @@ def _same(z1, z2, tol=1e-5):
 
 
 def find_spin_modes(model, u, altitude_m, alpha_grid_deg=None, both_signs=False, finder=None,
-                    include_phase1=True, return_phase1=False):
+                    include_phase1=True, return_phase1=False, allow_outside_travel=False):
     """All spin modes at controls ``u`` = (de, dr, da[, thrust]) (rad, N) and altitude (m).
 
     Returns a list of :class:`~spin_ocp.spin.trim.SpinMode`, sorted by sign of Omega and alpha,
     each with residual <= 1e-9 and its eigenvalues (``stable``); with ``return_phase1`` also the
     :class:`~spin_ocp.spin.phase1.Phase1Result` of each sign searched, as ``(modes, phase1s)``.
+    Controls outside the aircraft's travel, non-finite inputs and altitudes outside the
+    atmosphere model raise :class:`~spin_ocp.errors.InputError` before anything is built
+    (``allow_outside_travel`` admits deflections beyond the travel: :mod:`spin_ocp.validation`).
     """
-    u = np.asarray(u, float).ravel()
-    if u.size == 3:
-        u = np.append(u, 0.0)
+    from .. import validation as check
+
+    u, _ = check.controls(model.aircraft, u, allow_outside_travel=allow_outside_travel)
+    altitude_m = check.altitude("altitude_m", altitude_m)
     finder = finder or ModeFinder(model)
     alpha_grid = deg2rad(np.asarray(np.arange(15.0, 85.1, 5.0) if alpha_grid_deg is None else alpha_grid_deg, float))
     pro = pro_spin_sign(u[1])
@@ -174,32 +178,54 @@ TABLE1 = [
     {"source": "FDSM(2) full 6-DOF trim", "alpha_deg": 49.6, "omega_star": 0.341, "V_mps": 44.3,
      "beta_deg": -5.14, "Rs_m": 1.00},
 ]
-TABLE1_CAVEAT = ("spin_ocp rows use SYNTHETIC aerodynamic tables (a strip-theory model tuned to reproduce "
-                 "Table 1), not the Wamira's unpublished wind-tunnel data; agreement is by construction "
-                 "of that tuning, not a validation.")
+TABLE1_U = np.array([-25 * DEG, -25 * DEG, 0.0, 0.0])  #: the report's Table-1 controls (de, dr, da rad, thrust N)
 
 
-def table1_comparison(model, altitude_m=DEFAULT_ALTITUDE_M):
+def is_table1_setting(aircraft, u) -> bool:
+    """True when ``aircraft`` declares the report comparison (aircraft.toml [report_comparison]
+    table1) and ``u`` (de, dr, da[, thrust]) are the report's Table-1 controls."""
+    u = np.asarray(u, float).ravel()
+    u = np.append(u, 0.0) if u.size == 3 else u
+    return bool(aircraft.table1) and bool(np.allclose(u[:4], TABLE1_U, rtol=0.0, atol=1e-9))
+
+
+def data_label(aircraft) -> str:
+    """Short name of an aircraft's tables for table rows: 'SYNTHETIC tables' or '<title> tables'."""
+    return "SYNTHETIC tables" if aircraft.synthetic else f"{aircraft.title} tables"
+
+
+def table1_comparison(model, altitude_m=DEFAULT_ALTITUDE_M, modes=None, phase1s=None):
     """The report's Table 1 beside our phase-1 and full-trim spin at de = dr = -25 deg, da = 0.
 
-    Our rows are the phase-1 intersection and the full-trim mode nearest the report's
-    alpha 49.6 deg (the flat spin). Returns {'rows': [...], 'caveat': str, 'all_modes': [...]}.
+    Only for an aircraft that declares it (:func:`is_table1_setting`). Our rows are the phase-1
+    intersection and the full-trim mode nearest the report's alpha 49.6 deg (the flat spin);
+    ``modes``, ``phase1s`` from ``find_spin_modes(..., return_phase1=True)`` at the Table-1
+    controls are reused, else searched. Returns {'rows': [...], 'caveat': str, 'all_modes': [...]}
+    with the caveat and the data labels from the aircraft's own files.
     """
-    u = np.array([-25 * DEG, -25 * DEG, 0.0, 0.0])
-    modes, p1s = find_spin_modes(model, u, altitude_m, return_phase1=True)
+    from ..errors import InputError
+
+    ac = model.aircraft
+    if not ac.table1:
+        raise InputError(f"aircraft {ac.name} does not declare the report's Table-1 comparison "
+                         "([report_comparison] table1 = true in its aircraft.toml); its modes stand on their own")
+    if modes is None:
+        modes, phase1s = find_spin_modes(model, TABLE1_U, altitude_m, return_phase1=True)
     target = 49.6 * DEG
     rows = [dict(r) for r in TABLE1]
-    pts = p1s[0].points if p1s and p1s[0] is not None else []
+    data = data_label(ac)
+    pts = phase1s[0].points if phase1s and phase1s[0] is not None else []
     if pts:
         p = min(pts, key=lambda p: abs(p.alpha - target))
-        rows.append({"source": "spin_ocp phase 1 (eqs 7-17, SYNTHETIC tables)", "alpha_deg": rad2deg(p.alpha),
+        rows.append({"source": f"spin_ocp phase 1 (eqs 7-17, {data})", "alpha_deg": rad2deg(p.alpha),
                      "omega_star": p.omega_star, "V_mps": p.V, "beta_deg": rad2deg(p.beta), "Rs_m": p.Rs})
     if modes:
         m = min(modes, key=lambda m: abs(m.alpha - target))
-        rows.append({"source": "spin_ocp full 6-DOF trim (SYNTHETIC tables)", "alpha_deg": rad2deg(m.alpha),
+        rows.append({"source": f"spin_ocp full 6-DOF trim ({data})", "alpha_deg": rad2deg(m.alpha),
                      "omega_star": m.omega_star, "V_mps": m.V, "beta_deg": rad2deg(m.beta), "Rs_m": m.Rs,
                      "stable": m.stable})
-    return {"rows": rows, "caveat": TABLE1_CAVEAT, "altitude_m": altitude_m,
+    caveat = ac.table1_caveat or f"spin_ocp rows use: {ac.data_statement}"
+    return {"rows": rows, "caveat": caveat, "data": ac.data_statement, "altitude_m": altitude_m,
             "all_modes": [m.to_json() for m in modes]}
 
 
