@@ -1,4 +1,4 @@
-"""Benchmark of the generated C model (issue 6): one RK4 step and a 70 s simulation.
+"""Benchmark of the generated C model: one RK4 step and a 70 s simulation.
 
 Run as ``python bench/bench_codegen.py [--out DIR]``. Measured side by side in one run:
 

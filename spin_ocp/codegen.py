@@ -1,4 +1,4 @@
-"""Self-contained C code of the spin model (issue 6): dynamics, Jacobians, RK4 step, outputs, trim residual.
+"""Self-contained C code of the spin model: dynamics, Jacobians, RK4 step, outputs, trim residual.
 
 :func:`generate_c` writes, into one folder,
 

@@ -59,6 +59,7 @@ import numpy as np
 from .atmosphere import check_altitude
 from .errors import ProblemFileError, SpinOcpError
 from .units import DEG, FT, KT
+from .validation import airspeed as check_speed
 
 STALL_DT_S = 0.01  #: output step of the simulation that locates the stall
 RECOVERY_RATE = 0.2  #: rad/s: the spin has stopped once |Omega| (rate about the flight path) ...
@@ -114,14 +115,14 @@ def _err(where, msg):
 
 
 def _number(d, key, where, positive=False, nonneg=False):
+    """``d[key]`` as a finite float (positive / non-negative if asked), via :mod:`spin_ocp.validation`."""
+    from . import validation as check
+
     v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise _err(where, f"'{key}' must be a number, got {v!r}")
-    if positive and not v > 0:
-        raise _err(where, f"'{key}' must be positive, got {v}")
-    if nonneg and v < 0:
-        raise _err(where, f"'{key}' must not be negative, got {v}")
-    return float(v)
+    return check.number(f"{where}: {key}", v, 0.0 if (positive or nonneg) else -math.inf, open_lo=positive,
+                        error=ProblemFileError)
 
 
 def _unknown(d, allowed, where):
@@ -164,6 +165,7 @@ def parse_manoeuvre(cfg: dict, where="problem") -> ManoeuvreProblem:
         if key not in trim:
             raise _err(where + " [trim]", f"missing key '{key}'")
     speed = _number(trim, "speed_kt", where + " [trim]", positive=True) * KT
+    check_speed(where + " [trim]: speed_kt", speed / KT, "kt", error=ProblemFileError)
     altitude = _number(trim, "altitude_ft", where + " [trim]") * FT
     check_altitude(altitude, where + " [trim] altitude_ft", ProblemFileError)
     thrust = _number(trim, "thrust_N", where + " [trim]", nonneg=True) if "thrust_N" in trim else 0.0
@@ -205,8 +207,8 @@ def parse_manoeuvre(cfg: dict, where="problem") -> ManoeuvreProblem:
                 v = e[key]
                 if v == "trim":
                     controls[name] = "trim"
-                elif isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise _err(w, f"'{key}' must be a number or \"trim\", got {v!r}")
+                elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise _err(w, f"'{key}' = {v!r}: not a finite number; allowed: a finite number or \"trim\"")
                 else:
                     controls[name] = float(v) * (DEG if key.endswith("_deg") else 1.0)
         if not controls:

@@ -127,3 +127,38 @@ def progress(iterable=None, total=None, desc="", enabled=None, unit="it", leave=
 
     return _Bar(tqdm(iterable, total=total, desc=desc, unit=unit, leave=leave, file=sys.stderr,
                      dynamic_ncols=True))
+
+
+def ipopt_iteration_callback(n_x, n_g, n_p, on_iteration):
+    """A CasADi ``iteration_callback`` for ``nlpsol`` (NLP with ``n_x`` variables, ``n_g``
+    constraints, ``n_p`` parameters) that calls ``on_iteration()`` once per Ipopt iteration, e.g.
+    ``bar.update``. Keep a reference to it as long as the solver lives. CasADi is imported here,
+    on first use, never when this module is imported."""
+    import casadi as ca
+
+    class _IterationCallback(ca.Callback):
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.construct("progress_iteration_callback", {})
+
+        def get_n_in(self):
+            return ca.nlpsol_n_out()
+
+        def get_n_out(self):
+            return 1
+
+        def get_name_in(self, i):
+            return ca.nlpsol_out(i)
+
+        def get_name_out(self, i):
+            return "ret"
+
+        def get_sparsity_in(self, i):
+            n = {"f": 1, "x": n_x, "lam_x": n_x, "g": n_g, "lam_g": n_g, "p": n_p, "lam_p": n_p}
+            return ca.Sparsity.dense(n.get(ca.nlpsol_out(i), 0), 1)
+
+        def eval(self, arg):
+            on_iteration()
+            return [0]
+
+    return _IterationCallback()

@@ -1,4 +1,4 @@
-"""Generated C code (issue 6): compiled functions equal the CasADi ones; the example runs.
+"""Generated C code: compiled functions equal the CasADi ones; the example runs.
 
 Accuracy measure. For each output component i (row of xdot, x_next, y, A, B) over a batch of
 N random points, err_i = max_k |c_ik - p_ik| / max(max_k |p_ik|, FLOOR): the error relative to

@@ -1,4 +1,4 @@
-"""Optimal spin recovery (issue 5): physics and agreement checks, not frozen numbers.
+"""Optimal spin recovery: physics and agreement checks, not frozen numbers.
 
 The aerodynamic tables are SYNTHETIC and being recalibrated, so the tests compare the optimum
 with baselines simulated on the same model from the same spin, and the optimiser's trajectory

@@ -1,4 +1,4 @@
-"""Steady spin modes (issue 4): phase 1, full trim, stability, symmetry, simulation, multi-start.
+"""Steady spin modes: phase 1, full trim, stability, symmetry, simulation, multi-start.
 
 SYNTHETIC tables (strip-theory Wamira-like model): the numbers can move when the generator is
 recalibrated, so the tests check physics and agreement between methods, in stated bands.

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_control_args
+from .common import add_control_args, add_travel_arg, note_outside_travel, say
 
 
 def add_parser(subparsers):
@@ -10,6 +10,7 @@ def add_parser(subparsers):
     add_control_args(p, de=[-25.0, 0.0, 23.0], dr=[-25.0, -12.5, 0.0], grid=True)
     p.add_argument("--workers", type=int, default=2, help="local worker processes")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
+    add_travel_arg(p)
     p.set_defaults(func=cmd_atlas)
     return p
 
@@ -19,19 +20,29 @@ def cmd_atlas(args):
     from ..plots.spin import plot_atlas
     from ..results import output_dir, write_json
     from ..spin.atlas import spin_atlas
-    from ..units import ft2m
     from .tables import plot_label
 
+    from .. import validation as check
+    from ..spin.atlas import check_atlas_inputs
+
     names = ["atlas.json", "atlas.png"]
-    out = output_dir(args.out, names, args.force)
     ac = load_aircraft(args.aircraft)
     ref = str(resolve_folder(args.aircraft).resolve())
+    h = check.altitude("--altitude-ft", args.altitude_ft, "ft")
+    check_atlas_inputs(ref, args.de, args.dr, args.da, h, args.workers, args.allow_outside_travel,
+                       names=("--de", "--dr", "--da", "--altitude-ft", "--workers"))
+    notes = [n for key, vals in (("de", args.de), ("dr", args.dr), ("da", [args.da])) for v in vals
+             if (n := check.control(ac, key, v, key, "deg", args.allow_outside_travel)[1])]
+    out = output_dir(args.out, names, args.force)
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local process(es)"
-    print(f"{plot_label(ac)}\natlas of {len(args.de) * len(args.dr)} cell(s) on {where}", flush=True)
-    atlas = spin_atlas(ref, args.de, args.dr, args.da, ft2m(args.altitude_ft), workers=args.workers,
-                       scheduler=args.scheduler, progress=lambda s: print(s, flush=True))
+    print(f"{plot_label(ac)}\ndata: {ac.data_statement}\natlas of {len(args.de) * len(args.dr)} cell(s) on {where}",
+          flush=True)
+    note_outside_travel(notes)
+    atlas = spin_atlas(ref, args.de, args.dr, args.da, h, workers=args.workers, scheduler=args.scheduler,
+                       progress=say(args), allow_outside_travel=args.allow_outside_travel)
     data = atlas.to_json()
-    data.update({"aircraft": ac.name, "data": plot_label(ac), "altitude_ft": args.altitude_ft})
+    data.update({"aircraft": ac.name, "data": plot_label(ac), "data_statement": ac.data_statement,
+                 "outside_travel": notes, "altitude_ft": args.altitude_ft})
     write_json(out / "atlas.json", data)
     plot_atlas(atlas, out / "atlas.png", plot_label(ac))
     print(f"wrote {out}/: " + ", ".join(names))

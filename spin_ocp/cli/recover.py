@@ -1,6 +1,8 @@
-"""``spin-ocp recover PROBLEM.toml --out DIR [--force] [--N N] [--quiet]``: optimal spin recovery."""
+"""``spin-ocp recover PROBLEM.toml --out DIR [--force] [--N N] [--quiet] [--verbose]``: optimal spin recovery."""
 
 from __future__ import annotations
+
+from .common import say
 
 OUTPUTS = ("summary.json", "controls.csv", "trajectory.csv", "recovery_controls_states.png",
            "recovery_flightpath_3d.png")
@@ -21,6 +23,7 @@ def add_parser(subparsers):
 def cmd_recover(args):
     import sys
 
+    from .. import validation as check
     from ..dynamics import CONTROL_NAMES, CONTROL_UNITS
     from ..plots.recovery import plot_recovery
     from ..recovery.problem import load_recovery_problem
@@ -30,12 +33,12 @@ def cmd_recover(args):
     from ..units import DEG
 
     problem = load_recovery_problem(args.problem)
-    out = output_dir(args.out, OUTPUTS, args.force)
     if args.N is not None:
-        problem = problem.with_options(N=args.N)
-    if args.ipopt_output:
+        problem = problem.with_options(N=check.integer("--N", args.N, 4))
+    if args.ipopt_output or args.verbose:
         problem = problem.with_options(print_level=5)
-    res = solve_recovery(problem)
+    out = output_dir(args.out, OUTPUTS, args.force)
+    res = solve_recovery(problem, progress=say(args))
     write_json(out / "summary.json", res.summary())
     controls = {"time_s": res.t}  # the optimal controls at the nodes, linear in between
     for j, (n, unit) in enumerate(zip(CONTROL_NAMES, CONTROL_UNITS)):

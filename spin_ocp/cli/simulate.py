@@ -35,13 +35,15 @@ def progress_printer(every_s=10.0):
 
 
 def cmd_simulate(args):
-    from ..manoeuvre import load_manoeuvre, run_manoeuvre
+    from ..aircraft import load_aircraft
+    from ..manoeuvre import check_event_limits, load_manoeuvre, run_manoeuvre
     from ..results import output_dir, write_csv, write_json
 
     problem = load_manoeuvre(args.problem)
+    check_event_limits(problem, load_aircraft(problem.aircraft))  # refused before anything is written
     out = output_dir(args.out, NAMES, args.force)
     print(f"simulating {args.problem} ({problem.t_final:g} s)")
-    traj, summary = run_manoeuvre(problem, progress=progress_printer())
+    traj, summary = run_manoeuvre(problem, progress=None if args.quiet else progress_printer())
     write_csv(out / "time_history.csv", traj.to_columns())
     write_json(out / "summary.json", summary)
     print(out / "time_history.csv")

@@ -1,4 +1,4 @@
-"""Optimal spin recovery by direct multiple shooting (issue 5).
+"""Optimal spin recovery by direct multiple shooting.
 
 - :mod:`.problem` — :class:`RecoveryProblem` (what is wanted) and :func:`load_recovery_problem`;
 - :mod:`.transcription` — multiple shooting NLP (how it is discretised);

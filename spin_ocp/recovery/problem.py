@@ -129,6 +129,7 @@ class RecoveryProblem:
     name: str = "recovery"
 
     def __post_init__(self):
+        self._check_numbers()
         if self.objective not in OBJECTIVES:
             raise ProblemFileError(f"objective {self.objective!r} unknown; choose one of {OBJECTIVES}")
         if self.options.integrator not in INTEGRATORS:
@@ -146,6 +147,55 @@ class RecoveryProblem:
                 raise ProblemFileError(f"resim_tolerance: unknown key {k!r} or non-positive value {v!r}; "
                                        f"keys {sorted(RESIM_TOLERANCE)}")
         self._check_control_limits()
+
+    def _check_numbers(self):
+        """Every number finite and in its physical range (:mod:`spin_ocp.validation`), before any build."""
+        from .. import validation as check
+
+        E = ProblemFileError
+        num = lambda name, v, lo=-np.inf, hi=np.inf, **kw: check.number(name, v, lo, hi, error=E, **kw)
+        ini, ac = self.initial, self.aircraft
+        check.altitude("[initial_spin] altitude_m", ini.altitude_m, error=E)
+        check.thrust(ac, "[initial_spin] thrust_N", ini.thrust_N, error=E)
+        if ini.state is not None:
+            check.state("[initial_spin] state", ini.state, error=E)
+        tc, pl, o, b = self.terminal, self.path, self.options, self.baselines
+        num("[terminal] alpha_max_deg", tc.alpha_max / DEG, -90.0, 90.0, unit="deg")
+        num("[terminal] rate_tol_radps", tc.rate_tol, 0.0, unit="rad/s", open_lo=True)
+        num("[terminal] gamma_min_deg", tc.gamma_min / DEG, -90.0, 90.0, unit="deg")
+        num("[path] alpha_min_deg", pl.alpha_min / DEG, -90.0, 180.0, unit="deg")
+        num("[path] alpha_max_deg", pl.alpha_max / DEG, pl.alpha_min / DEG, 180.0, unit="deg", open_lo=True)
+        num("[path] beta_max_deg", pl.beta_max / DEG, 0.0, 90.0, unit="deg", open_lo=True)
+        for key, v, lo, hi in (("n_min", pl.n_min, -np.inf, 1.0), ("n_max", pl.n_max, 1.0, np.inf),
+                               ("V_max_mps", pl.V_max, 0.0, np.inf)):
+            if v is not None:
+                num(f"[path] {key}", v, lo, hi, open_lo=key == "V_max_mps")
+        num("[time] T_min_s", self.T_min_s, 0.0, unit="s", open_lo=True)
+        num("[time] T_max_s", self.T_max_s, self.T_min_s, unit="s", open_lo=True)
+        num("[weights] control_rate", self.control_rate_weight, 0.0)
+        num("[weights] time", self.time_weight, 0.0)
+        num("[controls] thrust_rate_Nps", self.thrust_rate_Nps, 0.0, unit="N/s", open_lo=True)
+        for key, v in (self.rate_limits or {}).items():
+            num(f"[controls] {key}_rate_dps", v / DEG, 0.0, unit="deg/s", open_lo=True)
+        for key, (lo, hi) in (self.limits or {}).items():
+            num(f"[controls] {key}_deg min", lo / DEG, unit="deg")
+            num(f"[controls] {key}_deg max", hi / DEG, unit="deg")
+        check.integer("[transcription] N", o.N, 4, error=E)
+        check.integer("[transcription] substeps", o.substeps, 1, error=E)
+        check.integer("[transcription] max_iter", o.max_iter, 1, error=E)
+        check.integer("[transcription] print_level", o.print_level, 0, 12, error=E)
+        check.integer("[transcription] threads", o.threads, 1, error=E)
+        num("[transcription] tol", o.tol, 0.0, 1.0, open_lo=True)
+        num("[transcription] fixed_point_tol", o.fixed_point_tol, 0.0, 1.0, open_lo=True)
+        for key, v in o.resim_tolerance.items():
+            num(f"[transcription] resim_tol_{key[4:]}", v, 0.0, open_lo=True)
+        for key in ("standard_de_delay_s", "report_neutral_delay_s"):
+            num(f"[baselines] {key}", getattr(b, key), 0.0, unit="s")
+        num("[baselines] t_max_s", b.t_max_s, 0.0, unit="s", open_lo=True)
+        num("[baselines] standard_stop_rate_radps", b.standard_stop_rate, 0.0, unit="rad/s", open_lo=True)
+        num("[baselines] standard_de_forward_deg", b.standard_de_forward / DEG, unit="deg")
+        num("[baselines] standard_pull_de_deg", b.standard_pull_de / DEG, unit="deg")
+        check.airspeed("[baselines] report_trim_speed_kt", b.report_trim_speed_mps / KT, "kt", error=E)
 
     def _check_control_limits(self):
         """The problem's [controls] limits must lie inside the aircraft's (which lie inside the tables')."""
@@ -260,7 +310,9 @@ def _num(d, key, where, default):
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ProblemFileError(f"{where}: '{key}' must be a number, got {v!r}")
-    return float(v)
+    from .. import validation as check
+
+    return check.number(f"{where}: {key}", v, error=ProblemFileError)
 
 
 def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
@@ -334,7 +386,7 @@ def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
         t_max_s=_num(b, "t_max_s", where, db.t_max_s))
     try:
         return _problem(cfg, where, path, aircraft, init, term, pl, limits, rates, c, opts, bo)
-    except ControlLimitError as exc:
+    except (ControlLimitError, ProblemFileError) as exc:
         raise ProblemFileError(f"{where}: {exc}") from None
 
 

@@ -29,6 +29,8 @@ import numpy as np
 
 from ..dynamics import IX, IY, SpinModel
 from ..errors import SpinOcpError
+from ..progress import bars_on
+from ..progress import progress as progress_bar
 from ..units import DEG, KT
 from . import baselines as bl
 from .transcription import NC, NX, SLACK_NAMES, build_nlp, nlp_model
@@ -221,7 +223,9 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     for n, b in bases.items():
         say(f"baseline {n}: altitude lost {b.altitude_lost_m:.1f} m, level after {b.time_to_level_s:.2f} s")
     t_build = time.perf_counter()
-    nlp = build_nlp(problem, spin.x, spin.u, nlp_model(problem))
+    bar = {"now": None}  # the progress bar of the stage being solved (Ipopt iterations)
+    on_iteration = (lambda: bar["now"].update(1)) if bars_on() else None
+    nlp = build_nlp(problem, spin.x, spin.u, nlp_model(problem), on_iteration=on_iteration)
     say(f"NLP built: N = {nlp.N}, {nlp.n_w} variables, {len(nlp.lbg)} constraints, Hessian {nlp.hessian} "
         f"({time.perf_counter() - t_build:.2f} s)")
     if std is not None:
@@ -240,7 +244,8 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     w0 = np.clip(w0, nlp.lbw, nlp.ubw)
     stages = []
     # stage 1: soft terminal conditions
-    sol, status, it, dt = _run(nlp, w0, nlp.lbw, nlp.ubw, RHO_SOFT)
+    with progress_bar(desc="recovery stage 1 (soft terminal), Ipopt", unit="it") as bar["now"]:
+        sol, status, it, dt = _run(nlp, w0, nlp.lbw, nlp.ubw, RHO_SOFT)
     s1 = nlp.unpack(sol["x"])
     stages.append(Stage("soft terminal (L1 slacks)", status, it, dt, float(sol["f"]), float(np.max(s1["s"]))))
     say(f"stage 1 soft terminal: {status}, {it} iterations, {dt:.1f} s, T {s1['T']:.2f} s, "
@@ -263,7 +268,8 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
         ubw[nlp.idx_s] = 0.0
         w1 = w_last.copy()
         w1[nlp.idx_s] = 0.0
-        sol, status, it, dt = _run(nlp, w1, nlp.lbw, ubw, RHO_SOFT, sol["lam_x"], sol["lam_g"])
+        with progress_bar(desc="recovery stage 2 (hard terminal), Ipopt", unit="it") as bar["now"]:
+            sol, status, it, dt = _run(nlp, w1, nlp.lbw, ubw, RHO_SOFT, sol["lam_x"], sol["lam_g"])
         s2 = nlp.unpack(sol["x"])
         stages.append(Stage("hard terminal", status, it, dt, float(sol["f"]), 0.0))
         say(f"stage 2 hard terminal: {status}, {it} iterations, {dt:.1f} s, T {s2['T']:.2f} s, "

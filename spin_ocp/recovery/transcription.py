@@ -93,6 +93,7 @@ class MultipleShootingNLP:
     idx_z: int
     idx_s: slice
     hessian: str
+    iteration_callback: object = None  #: kept alive with the solver (see build_nlp's on_iteration)
 
     # ---- packing -------------------------------------------------------------------------------
     def pack(self, X, C, R, T, z=None, s=None):
@@ -123,8 +124,10 @@ class MultipleShootingNLP:
         return out
 
 
-def build_nlp(problem, x0, u0, model=None) -> MultipleShootingNLP:
-    """Transcribe ``problem`` from the spin state ``x0`` (13) and controls ``u0`` (4)."""
+def build_nlp(problem, x0, u0, model=None, on_iteration=None) -> MultipleShootingNLP:
+    """Transcribe ``problem`` from the spin state ``x0`` (13) and controls ``u0`` (4).
+
+    ``on_iteration()``, if given, is called once per Ipopt iteration (progress bars)."""
     opt = problem.options
     N, M = opt.N, opt.substeps
     model = model or nlp_model(problem)
@@ -228,8 +231,14 @@ def build_nlp(problem, x0, u0, model=None) -> MultipleShootingNLP:
              # Ipopt relaxes bounds by ~1e-8 internally; project the answer back inside them, so
              # controls on their travel limits pass the re-simulation's limit check exactly
              "honor_original_bounds": "yes"}
+    cb_opts, cb = {}, None
+    if on_iteration is not None:
+        from ..progress import ipopt_iteration_callback
+
+        cb = ipopt_iteration_callback(w.numel(), g.numel(), rho.numel(), on_iteration)
+        cb_opts = {"iteration_callback": cb}
     solver = ca.nlpsol("spin_recovery", "ipopt", {"x": w, "p": rho, "f": J, "g": g},
-                       {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
+                       {"ipopt": ipopt, "print_time": False, "error_on_fail": False, **cb_opts})
     g_fn = ca.Function("recovery_g", [w], [g])
     return MultipleShootingNLP(problem, N, solver, n_w, lbw / scale_w, ubw / scale_w, np.array(lbg),
-                               np.array(ubg), scale_w, labels, g_fn, idx_T, idx_z, idx_s, hess)
+                               np.array(ubg), scale_w, labels, g_fn, idx_T, idx_z, idx_s, hess, cb)

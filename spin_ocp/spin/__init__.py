@@ -1,4 +1,4 @@
-"""Steady spin modes (issue 4): where does the aircraft spin for given controls, and is it stable?
+"""Steady spin modes: where does the aircraft spin for given controls, and is it stable?
 
 ``phase1``        the report's approximate prediction (Bihrle-Barnhart, report eqs 7-17):
                   pitch balance -> Omega*(alpha), roll -> beta, yaw intersections + slope rule.

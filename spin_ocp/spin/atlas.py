@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..progress import progress as progress_bar
 from ..units import deg2rad, rad2deg
 from .modes import DEFAULT_ALTITUDE_M
 
@@ -124,12 +125,14 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTI
                                 deg2rad(float(da_deg)), float(altitude_m), both_signs,
                                 allow_outside_travel): (i, j) for i, j in keys}
         done = {}
-        for n, fut in enumerate(cf.as_completed(futs), 1):
+        bar = progress_bar(cf.as_completed(futs), total=len(keys), desc="atlas cells", unit="cell")
+        for n, fut in enumerate(bar, 1):
             done[futs[fut]] = res = fut.result()
             if progress:
                 st = sum(m["stable"] for m in res["modes"])
-                progress(f"[{n}/{len(keys)}] de {res['de_deg']:+.1f} dr {res['dr_deg']:+.1f} deg: "
+                bar.echo(progress, f"[{n}/{len(keys)}] de {res['de_deg']:+.1f} dr {res['dr_deg']:+.1f} deg: "
                          f"{len(res['modes'])} mode(s), {st} stable ({res['wall_time_s']:.1f} s)")
+        bar.close()
     finally:
         if own and closer:
             closer()

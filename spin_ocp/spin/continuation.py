@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConvergenceError
+from ..progress import progress as progress_bar
 from ..units import rad2deg
 from .modes import Z_SCALE, ModeFinder, _same
 from .trim import spin_mode_from_z
@@ -215,7 +216,8 @@ def continue_modes(model, u, altitude_m, modes, param="dr", mu_end=0.0, progress
 
     A mode that already lies on a branch computed from an earlier mode (scaled distance to one of
     its points, ``modes._same``, below 1e-4) is skipped. ``progress(message)`` (e.g. ``print``)
-    receives one line per mode, every tenth point and a summary per branch. Further keyword
+    receives one line per mode, every tenth point and a summary per branch; a progress bar
+    (:func:`spin_ocp.progress.progress`) counts the points of each branch. Further keyword
     arguments go to :func:`continue_spin`. Returns the list of :class:`Branch`.
     """
     finder = finder or ModeFinder(model)
@@ -226,13 +228,15 @@ def continue_modes(model, u, altitude_m, modes, param="dr", mu_end=0.0, progress
             say(f"  mode alpha {rad2deg(m.alpha):.1f} deg lies on an earlier branch")
             continue
 
-        def point(i, mu, alpha):
-            if i % 10 == 0:
-                say(f"    point {i}: {param} {rad2deg(mu):+.2f} deg, alpha {rad2deg(alpha):.1f} deg")
-
         say(f"  branch from alpha {rad2deg(m.alpha):.1f} deg ({'stable' if m.stable else 'unstable'})")
-        br = continue_spin(model, u, altitude_m, m.z, param, mu_end, finder=finder,
-                           progress=point if progress else None, **kwargs)
+        with progress_bar(desc=f"branch from alpha {rad2deg(m.alpha):.1f} deg", unit="point") as bar:
+            def point(i, mu, alpha):
+                bar.update(1)
+                bar.set_postfix_str(f"{param} {rad2deg(mu):+.2f} deg, alpha {rad2deg(alpha):.1f} deg")
+                if i % 10 == 0:
+                    bar.echo(say, f"    point {i}: {param} {rad2deg(mu):+.2f} deg, alpha {rad2deg(alpha):.1f} deg")
+
+            br = continue_spin(model, u, altitude_m, m.z, param, mu_end, finder=finder, progress=point, **kwargs)
         branches.append(br)
         say(f"    {len(br.mu)} points, {param} {rad2deg(br.mu[0]):+.2f} -> {rad2deg(br.mu[-1]):+.2f} deg; "
             f"turning points {[round(t[f'{param}_deg'], 2) for t in br.turning_points]}; "
