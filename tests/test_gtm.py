@@ -396,3 +396,22 @@ def test_recovery_ocp_from_stable_spin(aircraft):
     assert res.altitude_lost_m < 0.8 * std  # 136 m vs 228 m
     assert res.trusted, res.resimulation_check()[1]
     assert abs(res.x[-1, 5]) <= 0.1 + 1e-6 and np.degrees(res.x[-1, 1]) <= 12 + 1e-6
+
+
+@pytest.mark.slow
+def test_spin_modes_on_nasa_data_show_no_table1_block(imported, tmp_path, capsys):
+    """The GTM does not declare the report's comparison: even at the report's Table-1 controls the
+    command prints a plain modes table, and its data line is NASA's statement, not 'SYNTHETIC'."""
+    import json
+
+    from spin_ocp.cli import main
+
+    out = tmp_path / "gtm_modes"
+    assert main(["spin-modes", "--aircraft", str(imported), "--de", "-25", "--dr", "-25", "--da", "0",
+                 "--altitude-ft", "4000", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "FDSM" not in text and "Ref. 5" not in text and "Table 1" not in text and "SYNTHETIC" not in text
+    assert "data: Converted NASA GTM T2" in text and "de -25 dr -25 da 0 deg" in text
+    assert not (out / "table1.json").exists() and not (out / "table1.md").exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["data_statement"].startswith("Converted NASA GTM T2") and "SYNTHETIC" not in summary["data"]
