@@ -134,7 +134,7 @@ def control(aircraft, key, value, name=None, unit="rad", allow_outside_travel=Fa
     if lo - 1e-9 <= v <= hi + 1e-9:
         return v, None
     if not allow_outside_travel:
-        refuse(name, shown, f"outside the {travel}", f"{allowed}, {TRAVEL_HINT}", error, value)
+        refuse(name, shown, "outside its travel", f"{allowed}, {TRAVEL_HINT}", error, value)
     if abs(v) > MAX_DEFLECTION_RAD:
         refuse(name, shown, "beyond any deflection the model accepts", _interval(
             -MAX_DEFLECTION_RAD, MAX_DEFLECTION_RAD, scale=DEG, unit="deg"), error, value)
