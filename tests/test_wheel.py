@@ -33,7 +33,7 @@ def _run(cmd, cwd):
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
-    """A venv with spin_ocp installed from a wheel that was built from the sdist."""
+    """A venv with spin_ocp installed from a wheel that was built from the sdist (PyPA ``build``)."""
     root = tmp_path_factory.mktemp("wheel")
     src = root / "src"
     src.mkdir()
@@ -43,9 +43,8 @@ def installed(tmp_path_factory):
             shutil.copytree(p, src / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         else:
             shutil.copy(p, src / name)
-    _run([sys.executable, "setup.py", "-q", "sdist", "-d", root / "dist"], src)
-    sdist = next((root / "dist").glob("spin_ocp-*.tar.gz"))
-    _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", root / "dist", sdist], root)
+    # python -m build: the sdist first, then the wheel built from that sdist
+    _run([sys.executable, "-m", "build", "--outdir", root / "dist", src], root)
     wheel = next((root / "dist").glob("spin_ocp-*.whl"))
     venv = root / "venv"
     _run([sys.executable, "-m", "venv", venv], root)
