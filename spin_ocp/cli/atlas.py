@@ -16,23 +16,19 @@ def add_parser(subparsers):
 
 
 def cmd_atlas(args):
+    from .. import validation as check
     from ..aircraft import load_aircraft, resolve_folder
     from ..plots.spin import plot_atlas
     from ..results import output_dir, write_json
-    from ..spin.atlas import spin_atlas
+    from ..spin.atlas import check_atlas_inputs, spin_atlas
     from .tables import plot_label
-
-    from .. import validation as check
-    from ..spin.atlas import check_atlas_inputs
 
     names = ["atlas.json", "atlas.png"]
     ac = load_aircraft(args.aircraft)
     ref = str(resolve_folder(args.aircraft).resolve())
     h = check.altitude("--altitude-ft", args.altitude_ft, "ft")
-    check_atlas_inputs(ref, args.de, args.dr, args.da, h, args.workers, args.allow_outside_travel,
-                       names=("--de", "--dr", "--da", "--altitude-ft", "--workers"))
-    notes = [n for key, vals in (("de", args.de), ("dr", args.dr), ("da", [args.da])) for v in vals
-             if (n := check.control(ac, key, v, key, "deg", args.allow_outside_travel)[1])]
+    _, _, notes = check_atlas_inputs(ref, args.de, args.dr, args.da, h, args.workers, args.allow_outside_travel,
+                                     names=("--de", "--dr", "--da", "--altitude-ft", "--workers"))
     out = output_dir(args.out, names, args.force)
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local process(es)"
     print(f"{plot_label(ac)}\ndata: {ac.data_statement}\natlas of {len(args.de) * len(args.dr)} cell(s) on {where}",

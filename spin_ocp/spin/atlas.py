@@ -74,24 +74,25 @@ class Atlas:
 
 def check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers=1, allow_outside_travel=False,
                        names=("de", "dr", "da", "altitude_m", "workers")):
-    """Validated ``(de_deg, dr_deg)`` lists; raises :class:`~spin_ocp.errors.InputError` naming the
-    first refused value (``names`` are the names used in the messages, e.g. CLI options)."""
+    """``(de_deg, dr_deg, notes)``: the validated grids and the notes on controls accepted outside
+    their travel; raises :class:`~spin_ocp.errors.InputError` naming the first refused value
+    (``names`` are the names used in the messages, e.g. the CLI's options)."""
     from .. import validation as check
     from ..aircraft import load_aircraft
 
     ac = load_aircraft(aircraft_ref)
-    grids = []
-    for key, name, values in (("de", names[0], de_deg), ("dr", names[1], dr_deg)):
+    grids, notes = [], []
+    for key, name, values in (("de", names[0], de_deg), ("dr", names[1], dr_deg), ("da", names[2], [da_deg])):
         values = list(np.atleast_1d(values))
         if not values:
             raise check.InputError(f"{name}: no values given; allowed: one or more deflections in deg")
         for v in values:
-            check.control(ac, key, v, name, "deg", allow_outside_travel)
+            note = check.control(ac, key, v, name, "deg", allow_outside_travel)[1]
+            notes += [note] if note else []
         grids.append([float(v) for v in values])
-    check.control(ac, "da", da_deg, names[2], "deg", allow_outside_travel)
     check.altitude(names[3], altitude_m)
     check.integer(names[4], workers, 1)
-    return grids
+    return grids[0], grids[1], notes
 
 
 def make_executor(scheduler=None, workers=2):
@@ -113,8 +114,8 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTI
     Every grid value, the altitude and ``workers`` are checked before any worker starts
     (:func:`check_atlas_inputs`). ``progress(message)`` receives one line per finished cell.
     """
-    de_deg, dr_deg = check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers,
-                                        allow_outside_travel)
+    de_deg, dr_deg, _ = check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers,
+                                           allow_outside_travel)
     own = executor is None
     closer = None
     if own:
