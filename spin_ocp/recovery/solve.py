@@ -116,7 +116,7 @@ class RecoveryResult:
         pr = self.problem
         out = {
             "problem": pr.name, "aircraft": pr.aircraft.label,
-            "data": "SYNTHETIC aerodynamic tables (not the Wamira's)" if pr.aircraft.synthetic else "",
+            "data": pr.aircraft.data_statement,
             "objective": pr.objective, "altitude_lost_m": self.altitude_lost_m,
             "time_to_stop_rotation_s": self.time_to_stop_rotation_s(),
             "time_to_stop_rotation_definition": f"yaw rate |r| < {pr.baselines.standard_stop_rate:g} rad/s from then on",
