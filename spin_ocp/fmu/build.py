@@ -1,0 +1,217 @@
+"""Build ``A.fmu``: generated C of the dynamics, spin_ocp's FMI 2.0 wrapper, modelDescription.xml, binary.
+
+Stages of :func:`build_fmu`: check the request -> CasADi functions (``spin_f``, ``spin_outputs``
+from :func:`spin_ocp.codegen.build_functions`, and their forward derivatives) -> C code into a
+staging folder ``sources/`` -> modelDescription.xml, documentation, licences -> gcc builds
+``binaries/<platform>/<id>.so`` from exactly those sources -> zip.
+
+The generated Jacobian of :mod:`spin_ocp.codegen` (``spin_f_jac``, 13x17 dense) is not used:
+fmi2GetDirectionalDerivative wants one direction at a time, which CasADi's forward mode gives
+directly, and its C compiles in about half the time of the dense Jacobian's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import platform
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+
+from ..results import output_dir
+from . import description as md
+from .provenance import FmuError, documentation_html, read_provenance
+
+HERE = Path(__file__).parent
+WRAPPER = HERE / "fmi2_wrapper.c"
+HEADERS = tuple(HERE / "fmi2" / n for n in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"))
+SOURCES = ("spin_fmu.c", "spin_fmu_model.c")
+MODEL_BASENAME = "spin_fmu_model"
+KINDS = {"me": ("me",), "cs": ("cs",), "both": ("me", "cs")}
+#: default largest RK4 substep of a co-simulation step, s (see the README's measured agreement)
+DEFAULT_STEP_S = 1e-3
+#: inputs may exceed their declared min/max by this (rad/N): rounding of degrees converted to rad
+INPUT_TOL = 1e-9
+CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=")
+
+
+def fmi_platform() -> tuple[str, str]:
+    """(FMI 2 platform folder, shared-library suffix) of this machine; FmuError where not supported."""
+    system, machine = platform.system(), platform.machine().lower()
+    if system == "Linux" and machine in ("x86_64", "amd64"):
+        return "linux64", ".so"
+    if system == "Darwin" and machine in ("x86_64", "arm64"):
+        return "darwin64", ".dylib"
+    raise FmuError(f"building the FMU binary on {system} {machine} is not supported (FMI 2.0 names "
+                   "linux64 and darwin64 binaries here); build on x86_64 Linux or macOS, or compile the "
+                   "FMU's sources/ yourself")
+
+
+def model_identifier(aircraft) -> str:
+    """A C identifier from the aircraft name (the FMU's modelIdentifier and file stem)."""
+    ident = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in aircraft.name)
+    return ident if ident and not ident[0].isdigit() else "spin_" + ident
+
+
+def build_fmu(aircraft, out_dir, *, fmi_version=2, kind="both", x0=None, u0=None, step=DEFAULT_STEP_S,
+              directional=True, force=False, keep_build=None) -> Path:
+    """Write ``out_dir/<aircraft>.fmu`` (FMI 2.0, ``kind`` 'me', 'cs' or 'both'); returns its path.
+
+    ``x0`` (13, SI/rad) and ``u0`` (4) are the start values of the initial-state parameters and
+    inputs (default: :func:`spin_ocp.codegen.example_initial_state`, a developed spin at 3000 m);
+    ``step`` (s) is the default co-simulation RK4 substep; ``directional`` adds exact directional
+    derivatives (forward-mode C, about 4x the code). ``keep_build`` (a folder) keeps the unzipped
+    tree. Refuses to overwrite an existing FMU unless ``force``. FMI 3.0 is not implemented.
+    """
+    kinds = _check_request(fmi_version, kind, step)
+    ident = model_identifier(aircraft)
+    out = output_dir(out_dir, (ident + ".fmu",), force)
+    x0, u0 = _initial(aircraft, x0, u0)
+    u_min, u_max = _input_limits(aircraft)
+    for i, name in enumerate(("de", "dr", "da", "thrust")):
+        if not u_min[i] - INPUT_TOL <= u0[i] <= u_max[i] + INPUT_TOL:
+            raise FmuError(f"start value of input {name} = {u0[i]:.6g} is outside its limits "
+                           f"[{u_min[i]:.6g}, {u_max[i]:.6g}] of {aircraft.name}; give u0 inside them")
+    prov = read_provenance(aircraft)
+    with tempfile.TemporaryDirectory(prefix="spin_fmu_") as tmp:
+        root = Path(keep_build) if keep_build is not None else Path(tmp)
+        if root.exists() and any(root.iterdir()) and keep_build is not None:
+            shutil.rmtree(root)
+        src = root / "sources"
+        src.mkdir(parents=True)
+        model_c = _write_model_c(aircraft, src, directional)
+        guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "spin_ocp:" + ident + ":" + _digest(model_c, x0, u0, kinds, step))) + "}"
+        cfg = dict(guid=guid, x0=x0, u0=u0, u_min=u_min, u_max=u_max, step=step, kinds=kinds, directional=directional)
+        (src / "spin_fmu_config.h").write_text(md.config_header(**cfg, input_tol=INPUT_TOL))
+        shutil.copy(WRAPPER, src / "spin_fmu.c")
+        for h in HEADERS:
+            shutil.copy(h, src / h.name)
+        plat, suffix = fmi_platform()
+        lib = f"binaries/{plat}/{ident}{suffix}"
+        command = _compile_command(ident + suffix)
+        _write_documentation(root, prov, ident, kinds, directional, step, " ".join(command))
+        (root / "modelDescription.xml").write_text(md.model_description(
+            model_identifier=ident, description=prov.summary, copyright=prov.notice or None,
+            licence=prov.licence or None, author="spin_ocp", source_files=SOURCES,
+            generation_tool=_generation_tool(), directional=directional, **{k: cfg[k] for k in
+                                                                           ("guid", "x0", "u0", "u_min", "u_max", "step", "kinds")}))
+        _compile(src, command, root / lib)
+        return _zip(root, out / (ident + ".fmu"))
+
+
+# ------------------------------------------------------------------------------------------ stages
+def _check_request(fmi_version, kind, step):
+    if str(fmi_version) == "3":
+        raise FmuError("FMI 3.0 export is not implemented; build an FMI 2.0 FMU (--fmi 2), which FMPy, "
+                       "Simulink, Dymola, OpenModelica and SimulationX import")
+    if str(fmi_version) != "2":
+        raise FmuError(f"unknown FMI version {fmi_version!r}; choose 2")
+    if kind not in KINDS:
+        raise FmuError(f"unknown FMU kind {kind!r}; choose 'me' (model exchange), 'cs' (co-simulation) or 'both'")
+    if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
+        raise FmuError(f"co-simulation RK4 step {step!r} s must be a positive number")
+    return KINDS[kind]
+
+
+def _initial(aircraft, x0, u0):
+    import numpy as np
+
+    from ..codegen import example_initial_state
+
+    if x0 is None or u0 is None:
+        ex, eu = example_initial_state(aircraft)
+        x0 = ex if x0 is None else x0
+        u0 = eu if u0 is None else u0
+    x0, u0 = np.asarray(x0, float).ravel(), np.asarray(u0, float).ravel()
+    if x0.size != md.NX or u0.size != md.NU or not (np.all(np.isfinite(x0)) and np.all(np.isfinite(u0))):
+        raise FmuError(f"initial state x0 needs {md.NX} finite numbers and u0 {md.NU}; got {x0.size} and {u0.size}")
+    if np.linalg.norm(x0[6:10]) < 1e-6:
+        raise FmuError("initial quaternion x0[6:10] is zero; give a unit quaternion (scalar first)")
+    return [float(v) for v in x0], [float(v) for v in u0]
+
+
+def _input_limits(aircraft):
+    lim = aircraft.controls.limits
+    return ([lim["de"][0], lim["dr"][0], lim["da"][0], 0.0],
+            [lim["de"][1], lim["dr"][1], lim["da"][1], float(aircraft.thrust.max_N)])
+
+
+def _write_model_c(aircraft, src, directional):
+    """CasADi C of spin_f, spin_outputs (and forward derivatives) into ``src``; returns the C text."""
+    import casadi as ca
+
+    from ..codegen import build_functions
+
+    funs = build_functions(aircraft)
+    f, y = funs["spin_f"], funs["spin_outputs"]
+    gen = ca.CodeGenerator(MODEL_BASENAME + ".c", {"with_header": True})
+    gen.add(f)
+    gen.add(y)
+    if directional:
+        x, u, sx, su = ca.MX.sym("x", md.NX), ca.MX.sym("u", md.NU), ca.MX.sym("dx", md.NX), ca.MX.sym("du", md.NU)
+        xu, seed = ca.vertcat(x, u), ca.vertcat(sx, su)
+        for name, fun, out in (("spin_f_fwd", f, "dxdot"), ("spin_outputs_fwd", y, "dy")):
+            gen.add(ca.Function(name, [x, u, sx, su], [ca.jtimes(fun(x, u), xu, seed)],
+                                ["x", "u", "dx", "du"], [out]))
+    gen.generate(str(src) + "/")
+    text = (src / (MODEL_BASENAME + ".c")).read_text()
+    if "#error" in text:
+        raise FmuError("the generated model C contains '#error': a function of the model cannot be "
+                       "code-generated (rootfinder or external call in it)")
+    return text
+
+
+def _digest(model_c, x0, u0, kinds, step):
+    h = hashlib.sha256(model_c.encode())
+    h.update(repr((x0, u0, kinds, step)).encode())
+    return h.hexdigest()
+
+
+def _generation_tool():
+    import casadi as ca
+
+    from .. import __version__
+
+    return f"spin_ocp {__version__} (casadi {ca.__version__})"
+
+
+def _write_documentation(root, prov, ident, kinds, directional, step, command):
+    doc = root / "documentation"
+    (doc / "licenses").mkdir(parents=True)
+    (doc / "index.html").write_text(documentation_html(prov, ident, kinds, directional, step, command))
+    (doc / "licenses" / "spin_ocp.txt").write_text(
+        "The FMI wrapper (sources/spin_fmu.c) and the generated C are part of spin_ocp, BSD-3-Clause.\n"
+        f"The aerodynamic data embedded in sources/spin_fmu_model.c: {prov.statement}\n"
+        f"Data licence: {prov.licence or 'not stated'}\n" + (f"Notice: {prov.notice}\n" if prov.notice else ""))
+    shutil.copy(HERE / "fmi2" / "LICENSE.txt", doc / "licenses" / "fmi2_headers.txt")
+    for p in prov.notice_files:
+        shutil.copy(p, doc / "licenses" / p.name)
+
+
+def _compile_command(lib_name):
+    return ["gcc", *CFLAGS, "-I.", "-o", lib_name, *SOURCES, "-lm"]
+
+
+def _compile(src, command, lib_path, timeout=900):
+    if shutil.which("gcc") is None:
+        raise FmuError("building the FMU binary needs gcc on PATH; install it (apt-get install gcc)")
+    proc = subprocess.run(command, cwd=src, capture_output=True, text=True, timeout=timeout)
+    if proc.returncode != 0:
+        tail = "\n".join((proc.stdout + proc.stderr).strip().splitlines()[-20:])
+        raise FmuError(f"compiling the FMU failed ({' '.join(command)} in {src}):\n{tail}")
+    lib_path.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(str(src / command[command.index("-o") + 1]), lib_path)
+
+
+def _zip(root, fmu_path):
+    tmp = fmu_path.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for p in sorted(root.rglob("*")):
+            if p.is_file():
+                zf.write(p, p.relative_to(root).as_posix())
+    tmp.replace(fmu_path)
+    return fmu_path
