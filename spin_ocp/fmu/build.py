@@ -79,8 +79,8 @@ def build_fmu(aircraft, out_dir, *, fmi_version=2, kind="both", x0=None, u0=None
     prov = read_provenance(aircraft)
     with tempfile.TemporaryDirectory(prefix="spin_fmu_") as tmp:
         root = Path(keep_build) if keep_build is not None else Path(tmp)
-        if root.exists() and any(root.iterdir()) and keep_build is not None:
-            shutil.rmtree(root)
+        if keep_build is not None and root.exists() and any(root.iterdir()):
+            raise FmuError(f"keep_build folder {root} is not empty; give a new or empty folder")
         src = root / "sources"
         src.mkdir(parents=True)
         model_c = _write_model_c(aircraft, src, directional)
