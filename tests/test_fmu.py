@@ -15,6 +15,7 @@ ramp sampled every output interval. The FMU's own input interpolation
 from __future__ import annotations
 
 import ctypes
+import json
 import math
 import shutil
 import zipfile
@@ -375,11 +376,16 @@ def test_cli(tmp_path, capsys, fmu):
     assert "--force" in capsys.readouterr().err
     out = tmp_path / "cs"
     assert main(["fmu", "--aircraft", "wamira_like", "--out", str(out), "--kind", "cs",
-                 "--no-directional-derivatives"]) == 0
+                 "--no-directional-derivatives", "--check"]) == 0
     md = fmpy.read_model_description(str(out / "wamira_like.fmu"))
     assert md.coSimulation and not md.modelExchange and not md.coSimulation.providesDirectionalDerivative
     assert str(out / "wamira_like.fmu") in capsys.readouterr().out
-    assert (out / "fmu.json").exists()
+    assert json.loads((out / "fmu.json").read_text())["synthetic"] is True
+    check = json.loads((out / "fmu_check.json").read_text())["cases"]
+    assert set(check) == {"spin", "anti_spin_rudder"} and all(set(c) == {"cs"} for c in check.values())
+    for e in (c["cs"] for c in check.values()):
+        assert e["V_mps"] <= TOL_V and e["alpha_beta_deg"] <= TOL_ANGLE / DEG and e["rates_radps"] <= TOL_RATE
+    assert (out / "fmu_vs_spinmodel.png").stat().st_size > 10000
 
 
 def test_xml_is_consistent_with_the_c_layout(fmu):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+CHECK_JSON, CHECK_PNG = "fmu_check.json", "fmu_vs_spinmodel.png"
+
 
 def add_parser(subparsers):
     """Register the ``fmu`` command on an argparse ``subparsers`` object."""
@@ -18,6 +20,14 @@ def add_parser(subparsers):
                    help=f"default co-simulation RK4 substep, s (a parameter of the FMU; default {DEFAULT_STEP_S:g})")
     p.add_argument("--no-directional-derivatives", dest="directional", action="store_false",
                    help="leave out fmi2GetDirectionalDerivative's generated C (smaller, compiles ~4x faster)")
+    p.add_argument("--check", action="store_true",
+                   help="fly the FMU with FMPy (steady spin, anti-spin rudder) and compare with SpinModel: "
+                        "fmu_check.json, fmu_vs_spinmodel.png")
+    p.add_argument("--de", type=float, default=-25.0, help="--check: elevator of the spin, deg (default -25)")
+    p.add_argument("--dr", type=float, default=-25.0, help="--check: rudder of the spin, deg (default -25)")
+    p.add_argument("--da", type=float, default=0.0, help="--check: aileron of the spin, deg (default 0)")
+    p.add_argument("--altitude-ft", dest="altitude_ft", type=float, default=10000.0,
+                   help="--check: altitude of the spin, ft (default 10000)")
     p.add_argument("--force", action="store_true", help="overwrite files already in DIR")
     p.set_defaults(func=cmd_fmu)
     return p
@@ -34,8 +44,9 @@ def cmd_fmu(args):
     aircraft = load_aircraft(args.aircraft)
     ident = model_identifier(aircraft)
     out = Path(args.out)
-    if out.exists():  # refuse before the build if either output is there
-        output_dir(out, (ident + ".fmu", "fmu.json"), args.force)
+    names = (ident + ".fmu", "fmu.json") + ((CHECK_JSON, CHECK_PNG) if args.check else ())
+    if out.exists():  # refuse before the build if an output is there
+        output_dir(out, names, args.force)
     t0 = time.perf_counter()
     path = build_fmu(aircraft, out, fmi_version=args.fmi, kind=args.kind, step=args.rk4_step_s,
                      directional=args.directional, force=args.force)
@@ -47,4 +58,29 @@ def cmd_fmu(args):
         "notice": prov.notice, "size_bytes": path.stat().st_size, "build_time_s": time.perf_counter() - t0})
     print(f"fmu: {path}")
     print(f"summary: {out / 'fmu.json'}")
+    if args.check:
+        _check(args, aircraft, path, out)
     return 0
+
+
+def _check(args, aircraft, path, out):
+    from ..fmu.check import check_fmu, plot_comparison
+    from ..results import write_json
+    from ..units import DEG, FT
+
+    kinds = {"me": ("me",), "cs": ("cs",), "both": ("cs", "me")}[args.kind]
+    u = [args.de * DEG, args.dr * DEG, args.da * DEG]
+    res = check_fmu(path, aircraft, u, args.altitude_ft * FT, kinds=kinds)
+    summary = {"spin_controls_deg": [args.de, args.dr, args.da], "altitude_ft": args.altitude_ft,
+               "t_final_s": 10.0, "output_interval_s": 1 / 60,
+               "note": "max |FMU via FMPy - SpinModel via CasADi CVODES| (rtol 1e-10), same held input",
+               "cases": {case: {k: c.errors() for k, c in runs.items()} for case, runs in res.items()}}
+    write_json(out / CHECK_JSON, summary)
+    plot_comparison(list(res["anti_spin_rudder"].values()), out / CHECK_PNG,
+                    label=f"{aircraft.label}\nanti-spin rudder at t = 1 s from the spin at {args.altitude_ft:g} ft",
+                    t_mark=1.0)
+    for case, runs in summary["cases"].items():
+        for k, e in runs.items():
+            print(f"{case} {k}: V {e['V_mps']:.2e} m/s, alpha/beta {e['alpha_beta_deg']:.2e} deg, "
+                  f"Euler {e['euler_deg']:.2e} deg, rates {e['rates_radps']:.2e} rad/s")
+    print(f"check: {out / CHECK_JSON}, {out / CHECK_PNG}")
