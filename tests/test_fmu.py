@@ -17,15 +17,17 @@ from __future__ import annotations
 import ctypes
 import json
 import math
+import os
 import shutil
 import zipfile
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import spin_ocp
-from spin_ocp.dynamics import CONTROL_NAMES, OUTPUT_NAMES, STATE_NAMES, SpinModel
+from spin_ocp.dynamics import CONTROL_NAMES, OUTPUT_NAMES, STATE_NAMES
 from spin_ocp.fmu import FmuError, build_fmu
 from spin_ocp.simulate import ControlSchedule, simulate
 from spin_ocp.units import DEG, FT
@@ -41,16 +43,6 @@ pytestmark = [pytest.mark.slow,
 TOL_V, TOL_ANGLE, TOL_RATE = 1e-4, 1e-4 * DEG, 1e-5  # m/s, rad, rad/s
 T_FINAL, DT = 10.0, 1 / 60  # s; output (communication) interval
 ANGLES = ("phi", "theta", "psi")
-
-
-@pytest.fixture(scope="module")
-def aircraft():
-    return spin_ocp.load_aircraft("wamira_like")
-
-
-@pytest.fixture(scope="module")
-def model(aircraft):
-    return SpinModel(aircraft)
 
 
 @pytest.fixture(scope="module")
@@ -192,6 +184,32 @@ def test_provenance_notice_from_metadata(aircraft, tmp_path):
     assert validate_fmu(str(path)) == []
     res = fmpy.simulate_fmu(str(path), stop_time=0.1, output_interval=0.05)  # built without ME, flies as CS
     assert np.all(np.isfinite(res["theta"]))
+
+
+def _gtm_mat():
+    name = "T2_polynomial_aerodatabase.mat"
+    for d in (os.environ.get("SPIN_OCP_GTM_DIR"), Path(__file__).resolve().parents[2] / "shared" / "data" / "gtm_t2"):
+        if d and (Path(d) / name).is_file():
+            return Path(d) / name
+    return None
+
+
+@pytest.mark.skipif(_gtm_mat() is None, reason="NASA's T2_polynomial_aerodatabase.mat not found (set SPIN_OCP_GTM_DIR)")
+def test_imported_gtm_fmu_carries_nasa_notice(tmp_path):
+    """The real importer's metadata: NASA's notice, NOSA 1.3 and NOSA_NOTICE.md travel with the FMU."""
+    from spin_ocp.importers import import_gtm
+    from spin_ocp.importers.gtm import LICENCE, NASA_NOTICE
+
+    ac = spin_ocp.load_aircraft(import_gtm(_gtm_mat(), tmp_path / "gtm_t2"))
+    path = build_fmu(ac, tmp_path / "out", kind="cs", directional=False)
+    md = fmpy.read_model_description(str(path))
+    assert NASA_NOTICE in md.description and md.copyright == NASA_NOTICE and md.license == LICENCE
+    assert "SYNTHETIC" not in md.description
+    with zipfile.ZipFile(path) as zf:
+        assert "documentation/licenses/NOSA_NOTICE.md" in zf.namelist()
+    assert validate_fmu(str(path)) == []
+    res = fmpy.simulate_fmu(str(path), stop_time=0.5, output_interval=0.1, output=["V", "altitude"])
+    assert np.all(np.isfinite(res["V"])) and res["altitude"][-1] < res["altitude"][0]
 
 
 # ------------------------------------------------------------------------ flying it with FMPy

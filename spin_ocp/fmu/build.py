@@ -1,7 +1,7 @@
 """Build ``A.fmu``: generated C of the dynamics, spin_ocp's FMI 2.0 wrapper, modelDescription.xml, binary.
 
 Stages of :func:`build_fmu`: check the request -> CasADi functions (``spin_f``, ``spin_outputs``
-from :func:`spin_ocp.codegen.build_functions`, and their forward derivatives) -> C code into a
+of :class:`~spin_ocp.dynamics.SpinModel`, named as in :mod:`spin_ocp.codegen`, and their forward derivatives) -> C code into a
 staging folder ``sources/`` -> modelDescription.xml, documentation, licences -> gcc builds
 ``binaries/<platform>/<id>.so`` from exactly those sources -> zip.
 
@@ -140,23 +140,33 @@ def _input_limits(aircraft):
             [lim["de"][1], lim["dr"][1], lim["da"][1], float(aircraft.thrust.max_N)])
 
 
-def _write_model_c(aircraft, src, directional):
-    """CasADi C of spin_f, spin_outputs (and forward derivatives) into ``src``; returns the C text."""
+def model_functions(aircraft, directional=True):
+    """The CasADi Functions compiled into the FMU, dict name -> Function: ``spin_f`` (x, u) -> xdot,
+    ``spin_outputs`` (x, u) -> y (as in :func:`spin_ocp.codegen.build_functions`) and, if
+    ``directional``, ``spin_f_fwd`` / ``spin_outputs_fwd`` (x, u, dx, du) -> J (dx; du)."""
     import casadi as ca
 
-    from ..codegen import build_functions
+    from ..dynamics import SpinModel
 
-    funs = build_functions(aircraft)
-    f, y = funs["spin_f"], funs["spin_outputs"]
-    gen = ca.CodeGenerator(MODEL_BASENAME + ".c", {"with_header": True})
-    gen.add(f)
-    gen.add(y)
+    model = SpinModel(aircraft)
+    x, u, sx, su = ca.MX.sym("x", md.NX), ca.MX.sym("u", md.NU), ca.MX.sym("dx", md.NX), ca.MX.sym("du", md.NU)
+    f, y = model.f(x, u), model.outputs(x, u)
+    funs = {"spin_f": ca.Function("spin_f", [x, u], [f], ["x", "u"], ["xdot"]),
+            "spin_outputs": ca.Function("spin_outputs", [x, u], [y], ["x", "u"], ["y"])}
     if directional:
-        x, u, sx, su = ca.MX.sym("x", md.NX), ca.MX.sym("u", md.NU), ca.MX.sym("dx", md.NX), ca.MX.sym("du", md.NU)
         xu, seed = ca.vertcat(x, u), ca.vertcat(sx, su)
-        for name, fun, out in (("spin_f_fwd", f, "dxdot"), ("spin_outputs_fwd", y, "dy")):
-            gen.add(ca.Function(name, [x, u, sx, su], [ca.jtimes(fun(x, u), xu, seed)],
-                                ["x", "u", "dx", "du"], [out]))
+        for name, expr, out in (("spin_f_fwd", f, "dxdot"), ("spin_outputs_fwd", y, "dy")):
+            funs[name] = ca.Function(name, [x, u, sx, su], [ca.jtimes(expr, xu, seed)], ["x", "u", "dx", "du"], [out])
+    return funs
+
+
+def _write_model_c(aircraft, src, directional):
+    """CasADi C of :func:`model_functions` into ``src``; returns the C text."""
+    import casadi as ca
+
+    gen = ca.CodeGenerator(MODEL_BASENAME + ".c", {"with_header": True})
+    for fun in model_functions(aircraft, directional).values():
+        gen.add(fun)
     gen.generate(str(src) + "/")
     text = (src / (MODEL_BASENAME + ".c")).read_text()
     if "#error" in text:
