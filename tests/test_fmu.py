@@ -360,6 +360,29 @@ def test_bad_parameters_and_states_are_fmi_errors(fmu, spin, capsys):
     shutil.rmtree(s.unzipDirectory, ignore_errors=True)
 
 
+def test_initial_state_parameters(fmu, spin, capsys):
+    """States follow x0_* before initialisation (quaternion normalised); a zero quaternion is refused."""
+    x0, u = spin
+    md = fmpy.read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = fmpy.extract(fmu)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier)
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    x = np.array(x0, float)
+    x[6:10] *= 3.0
+    s.setReal([vr[f"x0_{n}"] for n in STATE_NAMES], list(x))
+    s.enterInitializationMode()
+    got = np.array(s.getReal([vr[n] for n in STATE_NAMES]))
+    np.testing.assert_allclose(got, x0, rtol=1e-15, atol=1e-15)
+    s.setReal([vr[f"x0_q{i}"] for i in range(4)], [0.0] * 4)
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        s.exitInitializationMode()
+    assert "quaternion" in capsys.readouterr().out
+    s.freeInstance()
+    shutil.rmtree(d, ignore_errors=True)
+
+
 def test_wrong_guid_is_refused(fmu):
     md = fmpy.read_model_description(fmu)
     d = fmpy.extract(fmu)

@@ -129,10 +129,14 @@ static fmi2Status check_input(Instance* m, int i, double v) {
   return fmi2OK;
 }
 
-static void normalise_quaternion(double* x) {
-  double n = sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9]);
+/* x = x0 with the quaternion normalised; 0 if the quaternion is (nearly) zero */
+static int set_initial_state(Instance* m) {
+  double n = sqrt(m->x0[6] * m->x0[6] + m->x0[7] * m->x0[7] + m->x0[8] * m->x0[8] + m->x0[9] * m->x0[9]);
   int i;
-  for (i = 6; i < 10; ++i) x[i] /= n;
+  memcpy(m->x, m->x0, sizeof m->x);
+  if (!(n > 1e-6)) return 0;
+  for (i = 6; i < 10; ++i) m->x[i] /= n;
+  return 1;
 }
 
 /* ------------------------------------------------------------------------------ common */
@@ -150,7 +154,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
 static void set_defaults(Instance* m) {
   int i;
   memcpy(m->x0, SPIN_FMU_X0_START, sizeof m->x0);
-  memcpy(m->x, SPIN_FMU_X0_START, sizeof m->x);
+  set_initial_state(m);
   memcpy(m->u, SPIN_FMU_U_START, sizeof m->u);
   for (i = 0; i < NU; ++i) m->du[i] = 0;
   m->step = SPIN_FMU_STEP_START;
@@ -224,12 +228,9 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
   Instance* m = (Instance*)c;
-  double n2;
   if (!allowed(m, "fmi2ExitInitializationMode", S(M_INIT))) return fmi2Error;
-  n2 = m->x0[6] * m->x0[6] + m->x0[7] * m->x0[7] + m->x0[8] * m->x0[8] + m->x0[9] * m->x0[9];
-  if (!(n2 > 1e-12)) return fail(m, "the initial quaternion x0_q0..x0_q3 has norm %g; give a unit quaternion", sqrt(n2));
-  memcpy(m->x, m->x0, sizeof m->x);
-  normalise_quaternion(m->x);
+  if (!set_initial_state(m))
+    return fail(m, "the initial quaternion x0_q0..x0_q3 is (nearly) zero; give a unit quaternion (scalar first)");
   m->fresh = 0;
   if (update(m) != fmi2OK) { m->mode = M_ERROR; return fmi2Error; }
   m->mode = m->type == fmi2ModelExchange ? M_EVENT : M_STEP;
@@ -299,6 +300,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     else if (r < VR_STEP) m->x0[r - VR_X0] = value[i];
     else m->step = value[i];
   }
+  if (before_run) set_initial_state(m); /* the states are calculated from x0_* */
   m->fresh = 0;
   return fmi2OK;
 }
