@@ -437,4 +437,4 @@ def test_xml_is_consistent_with_the_c_layout(fmu):
     svs = root.find("ModelVariables").findall("ScalarVariable")
     assert [int(s.get("valueReference")) for s in svs] == list(range(len(svs)))
     assert f'#define SPIN_FMU_GUID "{root.get("guid")}"' in config
-    assert f"#define VR_STEP {len(svs) - 1}" in config
+    assert f"#define VR_STEP {len(svs) - 2}" in config and f"#define VR_TIME {len(svs) - 1}" in config

@@ -28,6 +28,7 @@ from .provenance import FmuError, documentation_html, read_provenance
 
 HERE = Path(__file__).parent
 WRAPPER = HERE / "fmi2_wrapper.c"
+CORE = HERE / "spin_fmu_core.h"
 HEADERS = tuple(HERE / "fmi2" / n for n in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"))
 SOURCES = ("spin_fmu.c", "spin_fmu_model.c")
 MODEL_BASENAME = "spin_fmu_model"
@@ -88,6 +89,7 @@ def build_fmu(aircraft, out_dir, *, fmi_version=2, kind="both", x0=None, u0=None
         cfg = dict(guid=guid, x0=x0, u0=u0, u_min=u_min, u_max=u_max, step=step, kinds=kinds, directional=directional)
         (src / "spin_fmu_config.h").write_text(md.config_header(**cfg, input_tol=INPUT_TOL))
         shutil.copy(WRAPPER, src / "spin_fmu.c")
+        shutil.copy(CORE, src / CORE.name)
         for h in HEADERS:
             shutil.copy(h, src / h.name)
         plat, suffix = fmi_platform()

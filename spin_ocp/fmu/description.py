@@ -11,6 +11,7 @@ VR           names                         causality            notes
 30-59        outputs (``OUTPUT_NAMES``)    output, continuous
 60-72        x0_<state>                    parameter, fixed     initial state
 73           rk4_step                      parameter, fixed     co-simulation RK4 step, s
+74           time                          independent          s
 ============ ============================= ==================== ============================
 """
 
@@ -27,6 +28,7 @@ NX, NU, NY = len(STATE_NAMES), len(CONTROL_NAMES), len(OUTPUT_NAMES)
 VR_X, VR_DX, VR_U, VR_Y = 0, NX, 2 * NX, 2 * NX + NU
 VR_X0 = VR_Y + NY
 VR_STEP = VR_X0 + NX
+VR_TIME = VR_STEP + 1
 
 #: spin_ocp unit spelling -> FMI unit name
 FMI_UNIT = {"mps": "m/s", "rad": "rad", "radps": "rad/s", "m": "m", "N": "N", "Pa": "Pa", "s": "s",
@@ -119,7 +121,8 @@ def variables(x0, u0, u_min, u_max, step):
     out.append(Variable("rk4_step", VR_STEP, "parameter", "fixed", "s",
                         "co-simulation: largest classical RK4 step inside fmi2DoStep; a communication step "
                         "is split into equal substeps no longer than this (model exchange ignores it)",
-                        initial="exact", start=step, min=1e-9))
+                        initial="exact", start=step))
+    out.append(Variable("time", VR_TIME, "independent", "continuous", "s", "simulation time"))
     return out
 
 
@@ -225,6 +228,7 @@ def config_header(*, guid, x0, u0, u_min, u_max, step, kinds, directional, input
 #define VR_Y {VR_Y}
 #define VR_X0 {VR_X0}
 #define VR_STEP {VR_STEP}
+#define VR_TIME {VR_TIME}
 #define SPIN_FMU_STEP_START {float(step)!r}
 #define SPIN_FMU_INPUT_TOL {float(input_tol)!r} /* inputs may exceed min/max by this (rounding of rad) */
 static const double SPIN_FMU_X0_START[SPIN_FMU_NX] = {arr(x0)};
