@@ -27,9 +27,14 @@ from . import description as md
 from .provenance import FmuError, documentation_html, read_provenance
 
 HERE = Path(__file__).parent
-WRAPPER = HERE / "fmi2_wrapper.c"
 CORE = HERE / "spin_fmu_core.h"
-HEADERS = tuple(HERE / "fmi2" / n for n in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"))
+#: per FMI version: wrapper, standard headers, header licence
+VERSIONS = {
+    "2": {"wrapper": HERE / "fmi2_wrapper.c", "licence": HERE / "fmi2" / "LICENSE.txt",
+          "headers": tuple(HERE / "fmi2" / n for n in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"))},
+    "3": {"wrapper": HERE / "fmi3_wrapper.c", "licence": HERE / "fmi3" / "LICENSE.txt",
+          "headers": tuple(HERE / "fmi3" / n for n in ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"))},
+}
 SOURCES = ("spin_fmu.c", "spin_fmu_model.c")
 MODEL_BASENAME = "spin_fmu_model"
 KINDS = {"me": ("me",), "cs": ("cs",), "both": ("me", "cs")}
@@ -40,16 +45,16 @@ INPUT_TOL = 1e-9
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=")
 
 
-def fmi_platform() -> tuple[str, str]:
-    """(FMI 2 platform folder, shared-library suffix) of this machine; FmuError where not supported."""
+def fmi_platform(version="2") -> tuple[str, str]:
+    """(binaries/ folder for FMI ``version``, shared-library suffix) of this machine; FmuError where not supported."""
     system, machine = platform.system(), platform.machine().lower()
-    if system == "Linux" and machine in ("x86_64", "amd64"):
-        return "linux64", ".so"
-    if system == "Darwin" and machine in ("x86_64", "arm64"):
-        return "darwin64", ".dylib"
-    raise FmuError(f"building the FMU binary on {system} {machine} is not supported (FMI 2.0 names "
-                   "linux64 and darwin64 binaries here); build on x86_64 Linux or macOS, or compile the "
-                   "FMU's sources/ yourself")
+    arch = {"x86_64": "x86_64", "amd64": "x86_64", "arm64": "aarch64", "aarch64": "aarch64"}.get(machine)
+    if system == "Linux" and arch == "x86_64":
+        return ("linux64" if version == "2" else "x86_64-linux"), ".so"
+    if system == "Darwin" and arch is not None:
+        return ("darwin64" if version == "2" else f"{arch}-darwin"), ".dylib"
+    raise FmuError(f"building the FMU binary on {system} {machine} is not supported (FMI names x86_64 "
+                   "Linux and macOS binaries here); build on one of those, or compile the FMU's sources/ yourself")
 
 
 def model_identifier(aircraft) -> str:
@@ -60,15 +65,17 @@ def model_identifier(aircraft) -> str:
 
 def build_fmu(aircraft, out_dir, *, fmi_version=2, kind="both", x0=None, u0=None, step=DEFAULT_STEP_S,
               directional=True, force=False, keep_build=None) -> Path:
-    """Write ``out_dir/<aircraft>.fmu`` (FMI 2.0, ``kind`` 'me', 'cs' or 'both'); returns its path.
+    """Write ``out_dir/<aircraft>.fmu`` (FMI ``fmi_version`` 2 or 3, ``kind`` 'me', 'cs' or 'both'); returns its path.
 
     ``x0`` (13, SI/rad) and ``u0`` (4) are the start values of the initial-state parameters and
     inputs (default: :func:`spin_ocp.codegen.example_initial_state`, a developed spin at 3000 m);
     ``step`` (s) is the default co-simulation RK4 substep; ``directional`` adds exact directional
     derivatives (forward-mode C, about 4x the code). ``keep_build`` (a folder) keeps the unzipped
-    tree. Refuses to overwrite an existing FMU unless ``force``. FMI 3.0 is not implemented.
+    tree. Refuses to overwrite an existing FMU unless ``force``. FMI 3.0 co-simulation holds the
+    inputs over a step (FMI 3.0 has no input derivatives).
     """
-    kinds = _check_request(fmi_version, kind, step)
+    version, kinds = _check_request(fmi_version, kind, step)
+    spec = VERSIONS[version]
     ident = model_identifier(aircraft)
     out = output_dir(out_dir, (ident + ".fmu",), force)
     x0, u0 = _initial(aircraft, x0, u0)
@@ -85,18 +92,21 @@ def build_fmu(aircraft, out_dir, *, fmi_version=2, kind="both", x0=None, u0=None
         src = root / "sources"
         src.mkdir(parents=True)
         model_c = _write_model_c(aircraft, src, directional)
-        guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "spin_ocp:" + ident + ":" + _digest(model_c, x0, u0, kinds, step))) + "}"
+        guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "spin_ocp:" + ident + ":" + _digest(model_c, x0, u0, kinds, step, version))) + "}"
         cfg = dict(guid=guid, x0=x0, u0=u0, u_min=u_min, u_max=u_max, step=step, kinds=kinds, directional=directional)
         (src / "spin_fmu_config.h").write_text(md.config_header(**cfg, input_tol=INPUT_TOL))
-        shutil.copy(WRAPPER, src / "spin_fmu.c")
+        shutil.copy(spec["wrapper"], src / "spin_fmu.c")
         shutil.copy(CORE, src / CORE.name)
-        for h in HEADERS:
+        for h in spec["headers"]:
             shutil.copy(h, src / h.name)
-        plat, suffix = fmi_platform()
+        plat, suffix = fmi_platform(version)
         lib = f"binaries/{plat}/{ident}{suffix}"
         command = _compile_command(ident + suffix)
-        _write_documentation(root, prov, ident, kinds, directional, step, " ".join(command))
-        (root / "modelDescription.xml").write_text(md.model_description(
+        _write_documentation(root, prov, ident, kinds, directional, step, " ".join(command), version)
+        if version == "3":
+            (src / "buildDescription.xml").write_text(md.build_description_fmi3(ident, SOURCES))
+        describe = md.model_description if version == "2" else md.model_description_fmi3
+        (root / "modelDescription.xml").write_text(describe(
             model_identifier=ident, description=prov.summary, copyright=prov.notice or None,
             licence=prov.licence or None, author="spin_ocp", source_files=SOURCES,
             generation_tool=_generation_tool(), directional=directional, **{k: cfg[k] for k in
@@ -107,16 +117,14 @@ def build_fmu(aircraft, out_dir, *, fmi_version=2, kind="both", x0=None, u0=None
 
 # ------------------------------------------------------------------------------------------ stages
 def _check_request(fmi_version, kind, step):
-    if str(fmi_version) == "3":
-        raise FmuError("FMI 3.0 export is not implemented; build an FMI 2.0 FMU (--fmi 2), which FMPy, "
-                       "Simulink, Dymola, OpenModelica and SimulationX import")
-    if str(fmi_version) != "2":
-        raise FmuError(f"unknown FMI version {fmi_version!r}; choose 2")
+    version = str(fmi_version)
+    if version not in VERSIONS:
+        raise FmuError(f"unknown FMI version {fmi_version!r}; choose 2 or 3")
     if kind not in KINDS:
         raise FmuError(f"unknown FMU kind {kind!r}; choose 'me' (model exchange), 'cs' (co-simulation) or 'both'")
     if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
         raise FmuError(f"co-simulation RK4 step {step!r} s must be a positive number")
-    return KINDS[kind]
+    return version, KINDS[kind]
 
 
 def _initial(aircraft, x0, u0):
@@ -177,9 +185,9 @@ def _write_model_c(aircraft, src, directional):
     return text
 
 
-def _digest(model_c, x0, u0, kinds, step):
+def _digest(model_c, x0, u0, kinds, step, version):
     h = hashlib.sha256(model_c.encode())
-    h.update(repr((x0, u0, kinds, step)).encode())
+    h.update(repr((x0, u0, kinds, step, version)).encode())
     return h.hexdigest()
 
 
@@ -191,15 +199,15 @@ def _generation_tool():
     return f"spin_ocp {__version__} (casadi {ca.__version__})"
 
 
-def _write_documentation(root, prov, ident, kinds, directional, step, command):
+def _write_documentation(root, prov, ident, kinds, directional, step, command, version):
     doc = root / "documentation"
     (doc / "licenses").mkdir(parents=True)
-    (doc / "index.html").write_text(documentation_html(prov, ident, kinds, directional, step, command))
+    (doc / "index.html").write_text(documentation_html(prov, ident, kinds, directional, step, command, version))
     (doc / "licenses" / "spin_ocp.txt").write_text(
         "The FMI wrapper (sources/spin_fmu.c) and the generated C are part of spin_ocp, BSD-3-Clause.\n"
         f"The aerodynamic data embedded in sources/spin_fmu_model.c: {prov.statement}\n"
         f"Data licence: {prov.licence or 'not stated'}\n" + (f"Notice: {prov.notice}\n" if prov.notice else ""))
-    shutil.copy(HERE / "fmi2" / "LICENSE.txt", doc / "licenses" / "fmi2_headers.txt")
+    shutil.copy(VERSIONS[version]["licence"], doc / "licenses" / f"fmi{version}_headers.txt")
     for p in prov.notice_files:
         shutil.copy(p, doc / "licenses" / p.name)
 

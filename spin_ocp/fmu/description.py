@@ -240,3 +240,74 @@ static const char* const SPIN_FMU_U_NAMES[SPIN_FMU_NU] = {strs(CONTROL_NAMES)};
 static const char* const SPIN_FMU_U_UNITS[SPIN_FMU_NU] = {strs(FMI_UNIT[u] for u in CONTROL_UNITS)};
 #endif
 """
+
+
+# --------------------------------------------------------------------------------------- FMI 3.0
+def model_description_fmi3(*, model_identifier, guid, description, copyright, licence, author, x0, u0, u_min,
+                           u_max, step, kinds, directional, generation_tool, **_):
+    """The modelDescription.xml text (FMI 3.0) for ``kinds`` in {'me', 'cs'}: the same variables
+    (Float64, same value references), ``time`` as the independent variable."""
+    vs = variables(x0, u0, u_min, u_max, step)
+    head = _attrs([("fmiVersion", "3.0"), ("modelName", model_identifier), ("instantiationToken", guid),
+                   ("description", description), ("author", author), ("copyright", copyright),
+                   ("license", licence), ("generationTool", generation_tool),
+                   ("variableNamingConvention", "structured")])
+    dd = "true" if directional else "false"
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<fmiModelDescription {head}>"]
+    if "me" in kinds:
+        lines.append(f'  <ModelExchange modelIdentifier="{model_identifier}" needsCompletedIntegratorStep="false" '
+                     f'canGetAndSetFMUState="false" canSerializeFMUState="false" providesDirectionalDerivatives="{dd}"/>')
+    if "cs" in kinds:
+        lines.append(f'  <CoSimulation modelIdentifier="{model_identifier}" canHandleVariableCommunicationStepSize="true" '
+                     'maxOutputDerivativeOrder="0" canGetAndSetFMUState="false" canSerializeFMUState="false" '
+                     f'providesDirectionalDerivatives="{dd}" hasEventMode="false"/>')
+    lines.append("  <UnitDefinitions>")
+    for name, (base, display) in UNIT_DEFINITIONS.items():
+        b = _attrs([(k, v) for k, v in base.items()])
+        disp = "".join(f'<DisplayUnit name="{escape(d)}" factor="{f!r}"/>' for d, f in display)
+        lines.append(f'    <Unit name="{escape(name)}"><BaseUnit{" " + b if b else ""}/>{disp}</Unit>')
+    lines.append("  </UnitDefinitions>")
+    lines.append('  <LogCategories>\n    <Category name="logStatusError" description="errors: bad input, '
+                 'non-finite model values, calls in the wrong state"/>\n  </LogCategories>')
+    lines.append(f'  <DefaultExperiment startTime="0" stopTime="10" tolerance="1e-08" stepSize="{step!r}"/>')
+    lines.append("  <ModelVariables>")
+    for v in sorted(vs, key=lambda v: v.causality != "independent"):
+        lines.append(_float64_variable(v))
+    lines.append("  </ModelVariables>")
+    by = {v.name: v.vr for v in vs}
+    outs = [by[n] for n in OUTPUT_NAMES]
+    ders = [by[f"der({n})"] for n in STATE_NAMES]
+    initial = outs + ders + [by[n] for n in STATE_NAMES]
+    lines.append("  <ModelStructure>")
+    lines += [f'    <Output valueReference="{r}"/>' for r in outs]
+    lines += [f'    <ContinuousStateDerivative valueReference="{r}"/>' for r in ders]
+    lines += [f'    <InitialUnknown valueReference="{r}"/>' for r in sorted(initial)]
+    lines.append("  </ModelStructure>")
+    lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
+
+
+def _float64_variable(v):
+    display = UNIT_DEFINITIONS.get(v.unit, ({}, []))[1]
+    attrs = _attrs([("name", v.name), ("valueReference", v.vr), ("description", v.description),
+                    ("causality", v.causality), ("variability", v.variability), ("initial", v.initial),
+                    ("unit", v.unit), ("displayUnit", display[0][0] if display else None),
+                    ("derivative", v.derivative - 1 if v.derivative is not None else None),
+                    ("start", _num(v.start) if v.start is not None else None),
+                    ("min", _num(v.min) if v.min is not None else None),
+                    ("max", _num(v.max) if v.max is not None else None),
+                    ("nominal", _num(v.nominal) if v.nominal is not None else None)])
+    return f"    <Float64 {attrs}/>"
+
+
+def build_description_fmi3(model_identifier, source_files):
+    """``sources/buildDescription.xml`` (FMI 3.0): how to compile the sources."""
+    files = "".join(f'\n      <SourceFile name="{escape(f)}"/>' for f in source_files)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier="{model_identifier}">
+    <SourceFileSet language="C99">{files}
+    </SourceFileSet>
+  </BuildConfiguration>
+</fmiBuildDescription>
+"""
