@@ -396,8 +396,8 @@ def test_wrong_guid_is_refused(fmu):
 
 # ------------------------------------------------------------------------- API and CLI
 def test_build_refusals(aircraft, tmp_path):
-    with pytest.raises(FmuError, match="FMI 3.0 export is not implemented"):
-        build_fmu(aircraft, tmp_path, fmi_version=3)
+    with pytest.raises(FmuError, match="unknown FMI version"):
+        build_fmu(aircraft, tmp_path, fmi_version=4)
     with pytest.raises(FmuError, match="kind"):
         build_fmu(aircraft, tmp_path, kind="hybrid")
     with pytest.raises(FmuError, match="step"):
@@ -410,8 +410,6 @@ def test_build_refusals(aircraft, tmp_path):
 def test_cli(tmp_path, capsys, fmu):
     from spin_ocp.cli import main
 
-    assert main(["fmu", "--aircraft", "wamira_like", "--out", str(tmp_path), "--fmi", "3"]) == 2
-    assert "FMI 3.0" in capsys.readouterr().err
     shutil.copy(fmu, tmp_path / "wamira_like.fmu")
     assert main(["fmu", "--aircraft", "wamira_like", "--out", str(tmp_path)]) == 2  # exists, no --force
     assert "--force" in capsys.readouterr().err
@@ -438,3 +436,68 @@ def test_xml_is_consistent_with_the_c_layout(fmu):
     assert [int(s.get("valueReference")) for s in svs] == list(range(len(svs)))
     assert f'#define SPIN_FMU_GUID "{root.get("guid")}"' in config
     assert f"#define VR_STEP {len(svs) - 2}" in config and f"#define VR_TIME {len(svs) - 1}" in config
+
+
+# ------------------------------------------------------------------------------------ FMI 3.0
+@pytest.fixture(scope="module")
+def fmu3(aircraft, tmp_path_factory):
+    return str(build_fmu(aircraft, tmp_path_factory.mktemp("fmu3"), fmi_version=3))
+
+
+def test_fmi3_validates_and_describes(fmu3, aircraft):
+    assert validate_fmu(fmu3) == []
+    md = fmpy.read_model_description(fmu3)
+    assert md.fmiVersion == "3.0" and md.modelExchange and md.coSimulation
+    v = {s.name: s for s in md.modelVariables}
+    assert v["time"].causality == "independent"
+    assert (float(v["dr"].min), float(v["dr"].max)) == aircraft.controls.limits["dr"]
+    assert [d.variable.derivative.name for d in md.derivatives] == list(STATE_NAMES)
+    assert "SYNTHETIC" in md.description
+    with zipfile.ZipFile(fmu3) as zf:
+        names = set(zf.namelist())
+        xml = zf.read("modelDescription.xml").decode()
+    assert xml.count('providesDirectionalDerivatives="true"') == 2
+    assert {"binaries/x86_64-linux/wamira_like.so", "sources/buildDescription.xml",
+            "sources/fmi3Functions.h", "documentation/licenses/fmi3_headers.txt"} <= names
+
+
+@pytest.mark.parametrize("kind", ["CoSimulation", "ModelExchange"])
+def test_fmi3_flies_like_spinmodel(fmu3, model, spin, kind):
+    x0, u = spin
+    sched, sig = staircase(model.aircraft, u)
+    assert_agrees(fly(fmu3, kind, x0, u, signal=sig), reference(model, x0, sched))
+
+
+def test_fmi3_bad_use_and_derivatives(fmu3, model, spin, capsys):
+    import casadi as ca
+    from fmpy.fmi3 import FMU3Slave
+
+    x0, u = spin
+    md = fmpy.read_model_description(fmu3)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = fmpy.extract(fmu3)
+    s = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier)
+    s.instantiate()
+    s.setFloat64([vr[f"x0_{n}"] for n in STATE_NAMES], list(x0))
+    s.setFloat64([vr[n] for n in CONTROL_NAMES], list(u))
+    s.enterInitializationMode(startTime=0.0)
+    s.exitInitializationMode()
+    with pytest.raises(FMICallException, match="fmi3SetFloat64"):
+        s.setFloat64([vr["dr"]], [26 * DEG])
+    with pytest.raises(FMICallException, match="fmi3SetFloat64"):
+        s.setFloat64([vr["da"]], [math.nan])
+    with pytest.raises(FMICallException, match="fmi3DoStep"):
+        s.doStep(0.0, 0.0)
+    out = capsys.readouterr().out
+    assert "outside its limits" in out and "not a finite number" in out and "must be positive" in out
+    xs, us = ca.MX.sym("x", 13), ca.MX.sym("u", 4)
+    J = np.asarray(ca.Function("j", [xs, us], [ca.jacobian(model.f(xs, us), ca.vertcat(xs, us))])(x0, u))
+    seed = np.random.default_rng(3).normal(size=17)
+    known = [vr[n] for n in STATE_NAMES] + [vr[n] for n in CONTROL_NAMES]
+    got = np.array(s.getDirectionalDerivative([vr[f"der({n})"] for n in STATE_NAMES], known, list(seed)))
+    np.testing.assert_allclose(got, J @ seed, rtol=1e-10, atol=1e-10 * np.abs(J).max())
+    s.doStep(0.0, 0.01)
+    assert s.getFloat64([vr["time"]])[0] == pytest.approx(0.01)
+    s.terminate()
+    s.freeInstance()
+    shutil.rmtree(d, ignore_errors=True)

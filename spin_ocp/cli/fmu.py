@@ -1,4 +1,4 @@
-"""``spin-ocp fmu --aircraft A --out DIR [--fmi 2|3] [--kind me|cs|both]``: the spin model as an FMU."""
+"""``spin-ocp fmu --aircraft A --out DIR [--fmi 2|3] [--kind me|cs|both] [--check]``: the spin model as an FMU."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ def add_parser(subparsers):
     """Register the ``fmu`` command on an argparse ``subparsers`` object."""
     from ..fmu import DEFAULT_STEP_S
 
-    p = subparsers.add_parser("fmu", help="export the spin model as an FMI 2.0 FMU (model exchange, co-simulation)")
+    p = subparsers.add_parser("fmu", help="export the spin model as an FMU (FMI 2.0 or 3.0; model exchange, co-simulation)")
     p.add_argument("--aircraft", default="wamira_like", metavar="AIRCRAFT",
                    help="shipped aircraft name or folder with aircraft.toml (default: wamira_like)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for AIRCRAFT.fmu and fmu.json")
-    p.add_argument("--fmi", default="2", choices=("2", "3"), help="FMI version (only 2 is implemented)")
+    p.add_argument("--fmi", default="2", choices=("2", "3"), help="FMI version, 2.0 (default) or 3.0")
     p.add_argument("--kind", default="both", choices=("me", "cs", "both"),
                    help="model exchange, co-simulation or both (default)")
     p.add_argument("--rk4-step-s", dest="rk4_step_s", type=float, default=DEFAULT_STEP_S,
@@ -52,7 +52,7 @@ def cmd_fmu(args):
                      directional=args.directional, force=args.force)
     prov = read_provenance(aircraft)
     write_json(out / "fmu.json", {
-        "fmu": path, "aircraft": aircraft.name, "fmi_version": "2.0", "kind": args.kind,
+        "fmu": path, "aircraft": aircraft.name, "fmi_version": f"{args.fmi}.0", "kind": args.kind,
         "rk4_step_s": args.rk4_step_s, "directional_derivatives": args.directional,
         "synthetic": aircraft.synthetic, "statement": prov.statement, "licence": prov.licence,
         "notice": prov.notice, "size_bytes": path.stat().st_size, "build_time_s": time.perf_counter() - t0})
