@@ -78,7 +78,7 @@ def _check(args, aircraft, path, out):
     write_json(out / CHECK_JSON, summary)
     plot_comparison(list(res["anti_spin_rudder"].values()), out / CHECK_PNG,
                     label=f"{aircraft.label}\nanti-spin rudder at t = 1 s from the spin at {args.altitude_ft:g} ft",
-                    t_mark=1.0)
+                    t_mark=1.0, fmi_version=args.fmi)
     for case, runs in summary["cases"].items():
         for k, e in runs.items():
             print(f"{case} {k}: V {e['V_mps']:.2e} m/s, alpha/beta {e['alpha_beta_deg']:.2e} deg, "

@@ -1,4 +1,4 @@
-"""Build ``A.fmu``: generated C of the dynamics, spin_ocp's FMI 2.0 wrapper, modelDescription.xml, binary.
+"""Build ``A.fmu``: generated C of the dynamics, spin_ocp's FMI 2.0 / 3.0 wrapper, modelDescription.xml, binary.
 
 Stages of :func:`build_fmu`: check the request -> CasADi functions (``spin_f``, ``spin_outputs``
 of :class:`~spin_ocp.dynamics.SpinModel`, named as in :mod:`spin_ocp.codegen`, and their forward derivatives) -> C code into a

@@ -94,7 +94,7 @@ def compare(fmu_path, model, x0, schedule, kind="cs", t_final=10.0, dt=1 / 60, r
                       wall)
 
 
-def plot_comparison(comparisons, path, label="", t_mark=None):
+def plot_comparison(comparisons, path, label="", t_mark=None, fmi_version="2"):
     """Time histories (V, alpha, r, theta) of FMU runs and SpinModel, and their differences; PNG."""
     from ..plots.style import new_figure, rc
 
@@ -119,7 +119,7 @@ def plot_comparison(comparisons, path, label="", t_mark=None):
         axes[0, 1].legend(loc="best")
         for ax in axes[-1]:
             ax.set_xlabel("t (s)")
-        fig.suptitle("FMU (FMI 2.0) flown by FMPy vs SpinModel" + (f"\n{label}" if label else ""))
+        fig.suptitle(f"FMU (FMI {fmi_version}.0) flown by FMPy vs SpinModel" + (f"\n{label}" if label else ""))
         fig.tight_layout()
         fig.savefig(path, dpi=110)
     return path

@@ -1,6 +1,7 @@
-"""``modelDescription.xml`` (FMI 2.0) of the spin model and the variable layout it shares with the C wrapper.
+"""``modelDescription.xml`` (FMI 2.0 and 3.0) of the spin model and the variable layout it shares with the C wrappers.
 
-Variables, all Real, value reference = position in ModelVariables - 1 (the C wrapper's VR_* ranges):
+Variables, all Real / Float64, value reference = position in the FMI 2.0 ModelVariables - 1 (the
+VR_* ranges of spin_fmu_core.h; FMI 3.0 lists ``time`` first, same value references):
 
 ============ ============================= ==================== ============================
 VR           names                         causality            notes
