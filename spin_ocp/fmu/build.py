@@ -1,8 +1,8 @@
 """Build ``A.fmu``: generated C of the dynamics, spin_ocp's FMI 2.0 / 3.0 wrapper, modelDescription.xml, binary.
 
 Stages of :func:`build_fmu`: check the request -> CasADi functions (``spin_f``, ``spin_outputs``
-of :class:`~spin_ocp.dynamics.SpinModel`, named as in :mod:`spin_ocp.codegen`, and their forward derivatives) -> C code into a
-staging folder ``sources/`` -> modelDescription.xml, documentation, licences -> gcc builds
+of :class:`~spin_ocp.dynamics.SpinModel`, named as in :mod:`spin_ocp.codegen`, and their
+forward derivatives) -> C code into a staging folder ``sources/`` -> modelDescription.xml, documentation, licences -> gcc builds
 ``binaries/<platform>/<id>.so`` from exactly those sources -> zip.
 
 The generated Jacobian of :mod:`spin_ocp.codegen` (``spin_f_jac``, 13x17 dense) is not used:
@@ -75,43 +75,20 @@ def build_fmu(aircraft, out_dir, *, fmi_version=2, kind="both", x0=None, u0=None
     inputs over a step (FMI 3.0 has no input derivatives).
     """
     version, kinds = _check_request(fmi_version, kind, step)
-    spec = VERSIONS[version]
     ident = model_identifier(aircraft)
     out = output_dir(out_dir, (ident + ".fmu",), force)
     x0, u0 = _initial(aircraft, x0, u0)
-    u_min, u_max = _input_limits(aircraft)
-    for i, name in enumerate(("de", "dr", "da", "thrust")):
-        if not u_min[i] - INPUT_TOL <= u0[i] <= u_max[i] + INPUT_TOL:
-            raise FmuError(f"start value of input {name} = {u0[i]:.6g} is outside its limits "
-                           f"[{u_min[i]:.6g}, {u_max[i]:.6g}] of {aircraft.name}; give u0 inside them")
+    u_min, u_max = _input_limits(aircraft, u0)
     prov = read_provenance(aircraft)
+    cfg = dict(x0=x0, u0=u0, u_min=u_min, u_max=u_max, step=step, kinds=kinds, directional=directional)
     with tempfile.TemporaryDirectory(prefix="spin_fmu_") as tmp:
-        root = Path(keep_build) if keep_build is not None else Path(tmp)
-        if keep_build is not None and root.exists() and any(root.iterdir()):
-            raise FmuError(f"keep_build folder {root} is not empty; give a new or empty folder")
-        src = root / "sources"
-        src.mkdir(parents=True)
-        model_c = _write_model_c(aircraft, src, directional)
-        guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "spin_ocp:" + ident + ":" + _digest(model_c, x0, u0, kinds, step, version))) + "}"
-        cfg = dict(guid=guid, x0=x0, u0=u0, u_min=u_min, u_max=u_max, step=step, kinds=kinds, directional=directional)
-        (src / "spin_fmu_config.h").write_text(md.config_header(**cfg, input_tol=INPUT_TOL))
-        shutil.copy(spec["wrapper"], src / "spin_fmu.c")
-        shutil.copy(CORE, src / CORE.name)
-        for h in spec["headers"]:
-            shutil.copy(h, src / h.name)
+        root = _staging(keep_build, tmp)
+        cfg["guid"] = _write_sources(root / "sources", aircraft, ident, version, cfg)
         plat, suffix = fmi_platform(version)
-        lib = f"binaries/{plat}/{ident}{suffix}"
         command = _compile_command(ident + suffix)
         _write_documentation(root, prov, ident, kinds, directional, step, " ".join(command), version)
-        if version == "3":
-            (src / "buildDescription.xml").write_text(md.build_description_fmi3(ident, SOURCES))
-        describe = md.model_description if version == "2" else md.model_description_fmi3
-        (root / "modelDescription.xml").write_text(describe(
-            model_identifier=ident, description=prov.summary, copyright=prov.notice or None,
-            licence=prov.licence or None, author="spin_ocp", source_files=SOURCES,
-            generation_tool=_generation_tool(), directional=directional, **{k: cfg[k] for k in
-                                                                           ("guid", "x0", "u0", "u_min", "u_max", "step", "kinds")}))
-        _compile(src, command, root / lib)
+        _write_description(root, ident, version, prov, cfg)
+        _compile(root / "sources", command, root / "binaries" / plat / (ident + suffix))
         return _zip(root, out / (ident + ".fmu"))
 
 
@@ -144,10 +121,48 @@ def _initial(aircraft, x0, u0):
     return [float(v) for v in x0], [float(v) for v in u0]
 
 
-def _input_limits(aircraft):
+def _input_limits(aircraft, u0):
+    """(min, max) of the inputs from the aircraft's control and thrust limits; ``u0`` must lie inside."""
     lim = aircraft.controls.limits
-    return ([lim["de"][0], lim["dr"][0], lim["da"][0], 0.0],
-            [lim["de"][1], lim["dr"][1], lim["da"][1], float(aircraft.thrust.max_N)])
+    u_min = [lim["de"][0], lim["dr"][0], lim["da"][0], 0.0]
+    u_max = [lim["de"][1], lim["dr"][1], lim["da"][1], float(aircraft.thrust.max_N)]
+    for i, name in enumerate(("de", "dr", "da", "thrust")):
+        if not u_min[i] - INPUT_TOL <= u0[i] <= u_max[i] + INPUT_TOL:
+            raise FmuError(f"start value of input {name} = {u0[i]:.6g} is outside its limits "
+                           f"[{u_min[i]:.6g}, {u_max[i]:.6g}] of {aircraft.name}; give u0 inside them")
+    return u_min, u_max
+
+
+def _staging(keep_build, tmp):
+    root = Path(keep_build) if keep_build is not None else Path(tmp)
+    if keep_build is not None and root.exists() and any(root.iterdir()):
+        raise FmuError(f"keep_build folder {root} is not empty; give a new or empty folder")
+    return root
+
+
+def _write_sources(src, aircraft, ident, version, cfg):
+    """Model C, config header, wrapper, core and FMI headers into ``src``; returns the GUID."""
+    src.mkdir(parents=True)
+    model_c = _write_model_c(aircraft, src, cfg["directional"])
+    digest = _digest(model_c, cfg["x0"], cfg["u0"], cfg["kinds"], cfg["step"], version)
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"spin_ocp:{ident}:{digest}")) + "}"
+    (src / "spin_fmu_config.h").write_text(md.config_header(guid=guid, input_tol=INPUT_TOL, **cfg))
+    spec = VERSIONS[version]
+    shutil.copy(spec["wrapper"], src / "spin_fmu.c")
+    shutil.copy(CORE, src / CORE.name)
+    for h in spec["headers"]:
+        shutil.copy(h, src / h.name)
+    if version == "3":
+        (src / "buildDescription.xml").write_text(md.build_description_fmi3(ident, SOURCES))
+    return guid
+
+
+def _write_description(root, ident, version, prov, cfg):
+    describe = md.model_description if version == "2" else md.model_description_fmi3
+    (root / "modelDescription.xml").write_text(describe(
+        model_identifier=ident, description=prov.summary, copyright=prov.notice or None,
+        licence=prov.licence or None, author="spin_ocp", source_files=SOURCES,
+        generation_tool=_generation_tool(), **cfg))
 
 
 def model_functions(aircraft, directional=True):
