@@ -227,6 +227,14 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 }
 
 /* ------------------------------------------------------------------------ co-simulation */
+static int set_input_derivative(Core* m, unsigned int vr, int order, double value) {
+  if (vr < VR_U || vr >= VR_Y) return fail(m, "value reference %u is not an input", vr);
+  if (order != 1) return fail(m, "only first derivatives of inputs are used (order %d given)", order);
+  if (!isfinite(value)) return fail(m, "derivative of %s = %g is not finite", SPIN_FMU_U_NAMES[vr - VR_U], value);
+  m->du[vr - VR_U] = value;
+  return 0;
+}
+
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real value[]) {
   Core* m = CORE(c);
@@ -235,7 +243,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
   if (!allowed(m, "fmi2SetRealInputDerivatives", S(M_INIT) | S(M_STEP))) return fmi2Error;
   memcpy(du, m->du, sizeof du);
   for (i = 0; i < n; ++i) {
-    if (core_set_input_derivative(m, vr[i], order[i], value[i])) {
+    if (set_input_derivative(m, vr[i], order[i], value[i])) {
       memcpy(m->du, du, sizeof du); /* all or nothing */
       return fmi2Error;
     }

@@ -13,7 +13,8 @@
  *   VR_STEP         parameter: largest RK4 substep of a co-simulation step (s),
  *   VR_TIME         the independent variable, time (s).
  * Co-simulation: a communication step h is split into n = ceil(h / step) equal RK4 substeps;
- * inputs are held over the step, or follow u + du (t - t_step) with first derivatives du.
+ * inputs are held over the step, or follow u + du (t - t_step) with first derivatives du
+ * (set by the FMI 2.0 wrapper's fmi2SetRealInputDerivatives).
  * Bad use (NaN, inputs outside their limits, h <= 0, a call in the wrong state) is an error
  * with a message through the wrapper's logger; nothing is clamped.
  */
@@ -240,14 +241,6 @@ static int core_set_states(Core* m, const double x[], size_t nx) {
   if (!all_finite(x, NX)) return fail(m, "a state is not finite (NaN or inf)");
   memcpy(m->x, x, sizeof m->x);
   m->fresh = 0;
-  return 0;
-}
-
-static int core_set_input_derivative(Core* m, unsigned int vr, int order, double value) {
-  if (vr < VR_U || vr >= VR_Y) return fail(m, "value reference %u is not an input", vr);
-  if (order != 1) return fail(m, "only first derivatives of inputs are used (order %d given)", order);
-  if (!isfinite(value)) return fail(m, "derivative of %s = %g is not finite", SPIN_FMU_U_NAMES[vr - VR_U], value);
-  m->du[vr - VR_U] = value;
   return 0;
 }
 
