@@ -1,8 +1,8 @@
 """The spin model as an FMU, checked by FMPy (a client spin_ocp did not write).
 
-The FMU is built once per module (model exchange + co-simulation, with directional
-derivatives). FMPy validates it, flies the Table-1 spin and the anti-spin rudder with its own
-drivers (CVODE for model exchange), and the results are compared with SpinModel integrated by
+The FMUs are built once per module (FMI 2.0 and FMI 3.0, model exchange + co-simulation, with
+directional derivatives). FMPy validates them, flies the Table-1 spin and the anti-spin rudder
+with its own drivers (CVODE for model exchange), and the results are compared with SpinModel integrated by
 CasADi CVODES (rtol = atol = 1e-10) to V 1e-4 m/s, angles 1e-4 deg, rates 1e-5 rad/s.
 
 FMPy sets continuous inputs only at communication (output) points and holds them in between
@@ -23,19 +23,18 @@ import zipfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import fmpy  # a declared test dependency (the test extra): FMI client spin_ocp did not write
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Model, FMU2Slave
+from fmpy.validation import validate_fmu
 
 import spin_ocp
 from spin_ocp.dynamics import CONTROL_NAMES, OUTPUT_NAMES, STATE_NAMES
 from spin_ocp.fmu import FmuError, build_fmu
 from spin_ocp.simulate import ControlSchedule, simulate
 from spin_ocp.units import DEG, FT
-
-fmpy = pytest.importorskip("fmpy")  # a declared test dependency; skipped only outside the test extra
-from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.validation import validate_fmu  # noqa: E402
-from fmpy.fmi2 import FMU2Model, FMU2Slave  # noqa: E402
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(shutil.which("gcc") is None, reason="building the FMU needs gcc")]
