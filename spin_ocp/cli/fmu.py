@@ -19,7 +19,7 @@ def add_parser(subparsers):
     p.add_argument("--rk4-step-s", dest="rk4_step_s", type=float, default=DEFAULT_STEP_S,
                    help=f"default co-simulation RK4 substep, s (a parameter of the FMU; default {DEFAULT_STEP_S:g})")
     p.add_argument("--no-directional-derivatives", dest="directional", action="store_false",
-                   help="leave out fmi2GetDirectionalDerivative's generated C (smaller, compiles ~4x faster)")
+                   help="leave out the generated C of the exact directional derivatives (4x smaller, builds ~4x faster)")
     p.add_argument("--check", action="store_true",
                    help="fly the FMU with FMPy (steady spin, anti-spin rudder) and compare with SpinModel: "
                         "fmu_check.json, fmu_vs_spinmodel.png")
