@@ -185,6 +185,30 @@ def test_provenance_notice_from_metadata(aircraft, tmp_path):
     assert np.all(np.isfinite(res["theta"]))
 
 
+def test_fmpy_rebuilds_the_binary_from_sources(aircraft, tmp_path, monkeypatch):
+    """FMPy's own CMake build of sources/ (what another platform would do) gives the same FMU."""
+    import sys
+
+    from fmpy.build import build_platform_binary
+
+    monkeypatch.setenv("PATH", os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+    if shutil.which("cmake") is None:
+        pytest.skip("FMPy's rebuild needs cmake (installed with fmpy from the package index)")
+    path = build_fmu(aircraft, tmp_path / "built", directional=False)
+    rebuilt = tmp_path / "rebuilt"
+    with zipfile.ZipFile(path) as zf:
+        zf.extractall(rebuilt)
+    shutil.rmtree(rebuilt / "binaries")
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(str(rebuilt), build_dir=str(tmp_path / "cmake"))
+    assert (rebuilt / "binaries" / "linux64" / "wamira_like.so").exists()
+    for kind in ("CoSimulation", "ModelExchange"):
+        a, b = (fmpy.simulate_fmu(str(f), fmi_type=kind, stop_time=1.0, output_interval=0.1, output=list(STATE_NAMES))
+                for f in (path, rebuilt))
+        for n in STATE_NAMES:
+            np.testing.assert_allclose(b[n], a[n], rtol=1e-12, atol=1e-12)
+
+
 def _gtm_mat():
     name = "T2_polynomial_aerodatabase.mat"
     for d in (os.environ.get("SPIN_OCP_GTM_DIR"), Path(__file__).resolve().parents[2] / "shared" / "data" / "gtm_t2"):
