@@ -185,7 +185,8 @@ def test_provenance_notice_from_metadata(aircraft, tmp_path):
     assert np.all(np.isfinite(res["theta"]))
 
 
-def test_fmpy_rebuilds_the_binary_from_sources(aircraft, tmp_path, monkeypatch):
+@pytest.mark.parametrize("version, platform", [(2, "linux64"), (3, "x86_64-linux")])
+def test_fmpy_rebuilds_the_binary_from_sources(aircraft, tmp_path, monkeypatch, version, platform):
     """FMPy's own CMake build of sources/ (what another platform would do) gives the same FMU."""
     import sys
 
@@ -194,14 +195,14 @@ def test_fmpy_rebuilds_the_binary_from_sources(aircraft, tmp_path, monkeypatch):
     monkeypatch.setenv("PATH", os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
     if shutil.which("cmake") is None:
         pytest.skip("FMPy's rebuild needs cmake (installed with fmpy from the package index)")
-    path = build_fmu(aircraft, tmp_path / "built", directional=False)
+    path = build_fmu(aircraft, tmp_path / "built", fmi_version=version, directional=False)
     rebuilt = tmp_path / "rebuilt"
     with zipfile.ZipFile(path) as zf:
         zf.extractall(rebuilt)
     shutil.rmtree(rebuilt / "binaries")
     (tmp_path / "cmake").mkdir()
     build_platform_binary(str(rebuilt), build_dir=str(tmp_path / "cmake"))
-    assert (rebuilt / "binaries" / "linux64" / "wamira_like.so").exists()
+    assert (rebuilt / "binaries" / platform / "wamira_like.so").exists()
     for kind in ("CoSimulation", "ModelExchange"):
         a, b = (fmpy.simulate_fmu(str(f), fmi_type=kind, stop_time=1.0, output_interval=0.1, output=list(STATE_NAMES))
                 for f in (path, rebuilt))
