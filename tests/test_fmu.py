@@ -33,6 +33,7 @@ from fmpy.validation import validate_fmu
 import spin_ocp
 from spin_ocp.dynamics import CONTROL_NAMES, OUTPUT_NAMES, STATE_NAMES
 from spin_ocp.fmu import FmuError, build_fmu
+from spin_ocp.fmu.build import fmi_platform
 from spin_ocp.simulate import ControlSchedule, simulate
 from spin_ocp.units import DEG, FT
 
@@ -138,7 +139,7 @@ def test_model_description(fmu, aircraft):
     with zipfile.ZipFile(fmu) as zf:
         names = set(zf.namelist())
     assert {"sources/spin_fmu.c", "sources/spin_fmu_model.c", "sources/fmi2Functions.h",
-            "binaries/linux64/wamira_like.so", "documentation/index.html",
+            "binaries/{}/wamira_like{}".format(*fmi_platform("2")), "documentation/index.html",
             "documentation/licenses/fmi2_headers.txt"} <= names
 
 
@@ -185,8 +186,8 @@ def test_provenance_notice_from_metadata(aircraft, tmp_path):
     assert np.all(np.isfinite(res["theta"]))
 
 
-@pytest.mark.parametrize("version, platform", [(2, "linux64"), (3, "x86_64-linux")])
-def test_fmpy_rebuilds_the_binary_from_sources(aircraft, tmp_path, monkeypatch, version, platform):
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmpy_rebuilds_the_binary_from_sources(aircraft, tmp_path, monkeypatch, version):
     """FMPy's own CMake build of sources/ (what another platform would do) gives the same FMU."""
     import sys
 
@@ -202,7 +203,8 @@ def test_fmpy_rebuilds_the_binary_from_sources(aircraft, tmp_path, monkeypatch, 
     shutil.rmtree(rebuilt / "binaries")
     (tmp_path / "cmake").mkdir()
     build_platform_binary(str(rebuilt), build_dir=str(tmp_path / "cmake"))
-    assert (rebuilt / "binaries" / platform / "wamira_like.so").exists()
+    plat, suffix = fmi_platform(str(version))
+    assert (rebuilt / "binaries" / plat / ("wamira_like" + suffix)).exists()
     for kind in ("CoSimulation", "ModelExchange"):
         a, b = (fmpy.simulate_fmu(str(f), fmi_type=kind, stop_time=1.0, output_interval=0.1, output=list(STATE_NAMES))
                 for f in (path, rebuilt))
@@ -481,7 +483,7 @@ def test_fmi3_validates_and_describes(fmu3, aircraft):
         names = set(zf.namelist())
         xml = zf.read("modelDescription.xml").decode()
     assert xml.count('providesDirectionalDerivatives="true"') == 2
-    assert {"binaries/x86_64-linux/wamira_like.so", "sources/buildDescription.xml",
+    assert {"binaries/{}/wamira_like{}".format(*fmi_platform("3")), "sources/buildDescription.xml",
             "sources/fmi3Functions.h", "documentation/licenses/fmi3_headers.txt"} <= names
 
 
