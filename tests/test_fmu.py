@@ -434,7 +434,11 @@ def test_build_refusals(aircraft, tmp_path):
 
 
 def test_cli(tmp_path, capsys, fmu):
+    from spin_ocp import fmu as fmu_api
+    from spin_ocp.cli import fmu as fmu_cli
     from spin_ocp.cli import main
+
+    assert fmu_cli.DEFAULT_STEP_S == fmu_api.DEFAULT_STEP_S
 
     shutil.copy(fmu, tmp_path / "wamira_like.fmu")
     assert main(["fmu", "--aircraft", "wamira_like", "--out", str(tmp_path)]) == 2  # exists, no --force

@@ -5,10 +5,12 @@ from __future__ import annotations
 CHECK_JSON, CHECK_PNG = "fmu_check.json", "fmu_vs_spinmodel.png"
 
 
+#: = spin_ocp.fmu.DEFAULT_STEP_S (not imported here, so building the parser does not load CasADi)
+DEFAULT_STEP_S = 1e-3
+
+
 def add_parser(subparsers):
     """Register the ``fmu`` command on an argparse ``subparsers`` object."""
-    from ..fmu import DEFAULT_STEP_S
-
     p = subparsers.add_parser("fmu", help="export the spin model as an FMU (FMI 2.0 or 3.0; model exchange, co-simulation)")
     p.add_argument("--aircraft", default="wamira_like", metavar="AIRCRAFT",
                    help="shipped aircraft name or folder with aircraft.toml (default: wamira_like)")
