@@ -28,6 +28,7 @@ _API = {
     "load_recovery_problem": ("recovery.problem", "load_recovery_problem"),
     "solve_recovery": ("recovery.solve", "solve_recovery"),
     "generate_c": ("codegen", "generate_c"),
+    "build_fmu": ("fmu.build", "build_fmu"),
     "SpinOcpError": ("errors", "SpinOcpError"),
     "InputError": ("errors", "InputError"),
 }
