@@ -81,6 +81,10 @@ CLI_CASES = [
      ["speed_kt", "900 kt", "(0, 660.907] kt"]),
     ("simulate", "travel", lambda t: ["simulate", _problem(t, MANOEUVRE, "de_deg = -25.0", "de_deg = -90.0")],
      ["de = -90 deg", "[-25, 23] deg"]),
+    ("fmu", "nan", lambda t: ["fmu", "--check", "--dr", "nan"], ["--dr", "nan", "[-25, 25] deg"]),
+    ("fmu", "inf", lambda t: ["fmu", "--check", "--altitude-ft", "inf"], ["--altitude-ft", "inf"]),
+    ("fmu", "range", lambda t: ["fmu", "--rk4-step-s", "0"], ["--rk4-step-s", "0 s", "(0, 1] s"]),
+    ("fmu", "travel", lambda t: ["fmu", "--check", "--de", "-90"], ["--de", "-90 deg", "[-25, 23] deg"]),
 ]
 
 

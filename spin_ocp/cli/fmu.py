@@ -43,7 +43,12 @@ def cmd_fmu(args):
     from ..fmu import build_fmu, model_identifier, read_provenance
     from ..results import output_dir, write_json
 
+    from .. import validation as check
+    from .common import checked_controls
+
     aircraft = load_aircraft(args.aircraft)
+    check.number("--rk4-step-s", args.rk4_step_s, 0.0, 1.0, "s", open_lo=True)
+    spin = checked_controls(args, aircraft) if args.check else None  # refuse before the build
     ident = model_identifier(aircraft)
     out = Path(args.out)
     names = (ident + ".fmu", "fmu.json") + ((CHECK_JSON, CHECK_PNG) if args.check else ())
@@ -61,18 +66,17 @@ def cmd_fmu(args):
     print(f"fmu: {path}")
     print(f"summary: {out / 'fmu.json'}")
     if args.check:
-        _check(args, aircraft, path, out)
+        _check(args, aircraft, path, out, spin)
     return 0
 
 
-def _check(args, aircraft, path, out):
+def _check(args, aircraft, path, out, spin):
     from ..fmu.check import check_fmu, plot_comparison
     from ..results import write_json
-    from ..units import DEG, FT
 
     kinds = {"me": ("me",), "cs": ("cs",), "both": ("cs", "me")}[args.kind]
-    u = [args.de * DEG, args.dr * DEG, args.da * DEG]
-    res = check_fmu(path, aircraft, u, args.altitude_ft * FT, kinds=kinds)
+    u, h, _ = spin
+    res = check_fmu(path, aircraft, list(u[:3]), h, kinds=kinds)
     summary = {"spin_controls_deg": [args.de, args.dr, args.da], "altitude_ft": args.altitude_ft,
                "t_final_s": 10.0, "output_interval_s": 1 / 60,
                "note": "max |FMU via FMPy - SpinModel via CasADi CVODES| (rtol 1e-10), same held input",
