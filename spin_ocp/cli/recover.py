@@ -30,6 +30,11 @@ def cmd_recover(args):
     from ..units import DEG
 
     problem = load_recovery_problem(args.problem)
+    if problem.robust is not None:
+        from ..errors import ProblemFileError
+
+        raise ProblemFileError(f"{args.problem} declares [robust] (several table scenarios): run "
+                               "'spin-ocp robust-recovery' on it, or remove [robust] for the nominal recovery")
     out = output_dir(args.out, OUTPUTS, args.force)
     if args.N is not None:
         problem = problem.with_options(N=args.N)

@@ -107,6 +107,33 @@ class BaselineOptions:
     t_max_s: float = 60.0
 
 
+ROBUST_OBJECTIVES = ("worst", "mean")
+
+
+@dataclass(frozen=True)
+class RobustOptions:
+    """One control schedule optimised over ``scenarios`` table perturbations at once.
+
+    Each scenario's tables are drawn from ``uncertainty_model`` (see spin_ocp.uncertainty.model,
+    every sigma times ``sigma_scale``) with ``seed``; the objective is the ``worst`` or the ``mean``
+    altitude lost over the scenarios (spin_ocp.recovery.robust).
+    """
+
+    scenarios: int = 4
+    objective: str = "worst"
+    uncertainty_model: str = "problems/uncertainty_default.toml"
+    sigma_scale: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if isinstance(self.scenarios, bool) or not isinstance(self.scenarios, int) or self.scenarios < 1:
+            raise ProblemFileError(f"[robust] scenarios must be an integer >= 1, got {self.scenarios!r}")
+        if self.objective not in ROBUST_OBJECTIVES:
+            raise ProblemFileError(f"[robust] objective {self.objective!r} unknown; choose one of {ROBUST_OBJECTIVES}")
+        if not self.sigma_scale > 0:
+            raise ProblemFileError(f"[robust] sigma_scale must be > 0, got {self.sigma_scale!r}")
+
+
 @dataclass(frozen=True)
 class RecoveryProblem:
     """An optimal spin recovery: declared, not yet transcribed."""
@@ -127,6 +154,7 @@ class RecoveryProblem:
     options: TranscriptionOptions = field(default_factory=TranscriptionOptions)
     baselines: BaselineOptions = field(default_factory=BaselineOptions)
     name: str = "recovery"
+    robust: RobustOptions | None = None  #: None: the nominal tables only
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
@@ -231,7 +259,7 @@ class RecoveryProblem:
 # ---- problem files ------------------------------------------------------------------------------
 _SECTIONS = {
     "": {"name", "aircraft", "objective", "thrust", "initial_spin", "terminal", "path", "time", "weights",
-         "controls", "transcription", "baselines"},
+         "controls", "transcription", "baselines", "robust"},
     "initial_spin": {"de_deg", "dr_deg", "da_deg", "thrust_N", "altitude_ft", "altitude_m", "state"},
     "terminal": {"alpha_max_deg", "rate_tol_radps", "gamma_min_deg"},
     "path": {"alpha_min_deg", "alpha_max_deg", "beta_max_deg", "n_min", "n_max", "V_max_mps"},
@@ -242,6 +270,7 @@ _SECTIONS = {
                       "print_level", "threads"} | {f"resim_tol_{k[4:]}" for k in RESIM_TOLERANCE},
     "baselines": {"standard_de_forward_deg", "standard_de_delay_s", "standard_stop_rate_radps",
                   "standard_pull_de_deg", "report_neutral_delay_s", "report_trim_speed_kt", "t_max_s"},
+    "robust": {"scenarios", "objective", "uncertainty_model", "sigma_scale", "seed"},
 }
 
 
@@ -332,13 +361,32 @@ def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
         report_neutral_delay_s=_num(b, "report_neutral_delay_s", where, db.report_neutral_delay_s),
         report_trim_speed_mps=_num(b, "report_trim_speed_kt", where, db.report_trim_speed_mps / KT) * KT,
         t_max_s=_num(b, "t_max_s", where, db.t_max_s))
+    robust = _robust(cfg.get("robust"), where, path) if "robust" in cfg else None
     try:
-        return _problem(cfg, where, path, aircraft, init, term, pl, limits, rates, c, opts, bo)
+        return _problem(cfg, where, path, aircraft, init, term, pl, limits, rates, c, opts, bo, robust)
     except ControlLimitError as exc:
         raise ProblemFileError(f"{where}: {exc}") from None
 
 
-def _problem(cfg, where, path, aircraft, init, term, pl, limits, rates, c, opts, bo):
+def _robust(r, where, path):
+    """[robust] of a problem file; the uncertainty model path is relative to the problem file's folder
+    unless it exists relative to the working directory."""
+    d = RobustOptions()
+    k = r.get("scenarios", d.scenarios)
+    seed = r.get("seed", d.seed)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ProblemFileError(f"{where}: [robust] seed must be an integer, got {seed!r}")
+    model = str(r.get("uncertainty_model", d.uncertainty_model))
+    if not Path(model).is_file() and (path.parent / model).is_file():
+        model = str(path.parent / model)
+    try:
+        return RobustOptions(scenarios=k, objective=str(r.get("objective", d.objective)), uncertainty_model=model,
+                             sigma_scale=_num(r, "sigma_scale", where, d.sigma_scale), seed=seed)
+    except ProblemFileError as exc:
+        raise ProblemFileError(f"{where}: {exc}") from None
+
+
+def _problem(cfg, where, path, aircraft, init, term, pl, limits, rates, c, opts, bo, robust=None):
     tm, w = cfg.get("time", {}), cfg.get("weights", {})
     dflt = RecoveryProblem.__dataclass_fields__
     return RecoveryProblem(
@@ -348,4 +396,4 @@ def _problem(cfg, where, path, aircraft, init, term, pl, limits, rates, c, opts,
         terminal=term, path=pl, T_min_s=_num(tm, "T_min_s", where, 2.0), T_max_s=_num(tm, "T_max_s", where, 30.0),
         thrust=str(cfg.get("thrust", "fixed")), limits=limits or None, rate_limits=rates or None,
         thrust_rate_Nps=_num(c, "thrust_rate_Nps", where, 3000.0), options=opts, baselines=bo,
-        name=str(cfg.get("name", path.stem)))
+        name=str(cfg.get("name", path.stem)), robust=robust)

@@ -1,0 +1,91 @@
+"""Robust recovery: the [robust] declaration, perturbed scenario models, and the multi-scenario
+transcription against the nominal one."""
+
+import dataclasses
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spin_ocp.errors import ProblemFileError
+
+ROBUST = Path("problems/recovery_robust.toml")
+
+
+def _with(tmp_path, old, new):
+    text = ROBUST.read_text()
+    assert old in text
+    p = tmp_path / "p.toml"
+    p.write_text(text.replace(old, new, 1).replace('"uncertainty_default.toml"',
+                                                   f'"{Path("problems/uncertainty_default.toml").resolve()}"'))
+    return p
+
+
+def test_robust_section_is_read(aircraft):
+    from spin_ocp.recovery.problem import load_recovery_problem
+
+    pr = load_recovery_problem(ROBUST, aircraft)
+    assert pr.robust.scenarios == 4 and pr.robust.objective == "worst"
+    assert Path(pr.robust.uncertainty_model).is_file()  # resolved next to the problem file
+    assert load_recovery_problem("problems/recovery_min_altitude.toml", aircraft).robust is None
+
+
+@pytest.mark.parametrize("old, new, what", [
+    ("scenarios = 4", "scenarios = 0", "scenarios must be an integer >= 1"),
+    ("scenarios = 4", "scenarios = -2", "scenarios must be an integer >= 1"),
+    ("scenarios = 4", "scenarios = 2.5", "scenarios must be an integer >= 1"),
+    ('objective = "worst"', 'objective = "max"', "objective 'max' unknown"),
+    ("seed = 0", "seeds = 0", "unknown key(s) ['seeds'] in [robust]"),
+    ("sigma_scale = 1.0", "sigma_scale = 0.0", "sigma_scale must be > 0"),
+])
+def test_bad_robust_section(tmp_path, aircraft, old, new, what):
+    from spin_ocp.recovery.problem import load_recovery_problem
+
+    with pytest.raises(ProblemFileError, match=re.escape(what)):
+        load_recovery_problem(_with(tmp_path, old, new), aircraft)
+
+
+def test_nominal_recover_refuses_a_robust_problem(tmp_path):
+    from spin_ocp.cli import main
+
+    assert main(["recover", str(ROBUST), "--out", str(tmp_path / "r")]) == 2
+
+
+def test_perturbed_database_round_trip(aircraft):
+    """Nominal node values give back the data base; a draw changes base, aileron (not da = 0) and damping."""
+    from spin_ocp.recovery.problem import load_recovery_problem
+    from spin_ocp.recovery.robust import ScenarioFactory, perturbed_database
+
+    pr = load_recovery_problem(ROBUST, aircraft)
+    fac = ScenarioFactory(pr, pr.robust.uncertainty_model)
+    db = aircraft.database
+    same = perturbed_database(db, fac.tables, fac.tables.nominal_values)
+    for f in ("base", "aileron", "damping"):
+        assert np.array_equal(getattr(same, f), getattr(db, f))
+    d = perturbed_database(db, fac.tables, fac.sampler.draw(np.random.default_rng(0)))
+    zero = np.abs(db.aileron_breakpoints[0]) < 1e-12
+    assert np.all(d.aileron[zero] == 0.0) and np.any(d.aileron != db.aileron)
+    assert np.any(d.base != db.base) and np.any(d.damping[..., 4] != db.damping[..., 4])
+    assert np.array_equal(d.damping[..., 1], db.damping[..., 1])  # off-diagonal terms unused (diagonal aircraft)
+
+
+@pytest.mark.slow
+def test_one_nominal_scenario_reproduces_the_nominal_optimum(aircraft):
+    """K = 1 with the nominal tables is the nominal problem in another variable layout: same optimum."""
+    from spin_ocp.dynamics import SpinModel
+    from spin_ocp.recovery import baselines as bl
+    from spin_ocp.recovery.problem import load_recovery_problem
+    from spin_ocp.recovery.robust import Scenario, solve_robust
+    from spin_ocp.recovery.solve import solve_recovery
+    from spin_ocp.recovery.transcription import nlp_model
+
+    pr = load_recovery_problem(ROBUST, aircraft).with_options(N=20)
+    pr = dataclasses.replace(pr, robust=dataclasses.replace(pr.robust, scenarios=1, objective="mean"))
+    nom = solve_recovery(dataclasses.replace(pr, robust=None), resimulate=False, with_baselines=False, progress=None)
+    full = SpinModel(aircraft)
+    sc = Scenario(full, nlp_model(pr), bl.initial_spin_state(full, pr.initial), 0)
+    rob = solve_robust(pr, nom.t, nom.u, nom.T, [sc], progress=None)
+    assert rob.altitude_lost_m[0] == pytest.approx(nom.altitude_lost_m, abs=0.05)
+    assert rob.T == pytest.approx(nom.T, abs=1e-3)
+    assert np.allclose(rob.u, nom.u, atol=1e-3)
