@@ -52,6 +52,7 @@ def cmd_sensitivity(args):
     u = np.array([deg2rad(args.de), deg2rad(args.dr), deg2rad(args.da), 0.0])
     results, engine = spin_sensitivities(ac, u, h)
     tables = engine.tables
+    print(f"parametric model built once in {engine.build_time_s:.2f} s")
     print(f"{label}\nde {args.de:g} dr {args.dr:g} da {args.da:g} deg, {args.altitude_ft:g} ft: "
           f"{len(results)} spin mode(s), {sum(int(np.prod(l.node_shape)) for l in tables.layouts.values())} "
           "table node values")
@@ -78,7 +79,7 @@ def cmd_sensitivity(args):
                                      "eigenvalue) in 1/s; the aileron increment at da = 0 is zero by definition "
                                      "and left out of the rankings",
             "n_node_values": {n: int(np.prod(l.node_shape)) for n, l in tables.layouts.items()},
-            "n_coefficients": tables.size}
+            "n_coefficients": tables.size, "build_time_s": engine.build_time_s}
     write_json(out / "sensitivity.json", {**meta, "modes": [mode_summary(s) for s in results]})
     write_json(out / "top_nodes.json", {**meta, "top": top})
     _write_csv(out / "top_nodes.csv", top_nodes_csv_rows(results, tables, args.top))

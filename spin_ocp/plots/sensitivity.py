@@ -17,6 +17,7 @@ from .style import new_figure, save
 
 MAX_BASE_BLOCKS = 4
 MAX_AILERON_BLOCKS = 2
+UNIT_LABELS = {"1ps": "1/s", "mps": "m/s", "1": "-"}
 RELEVANT = 1e-9  #: a block is shown if its largest |derivative| exceeds this fraction of the overall largest
 
 
@@ -76,7 +77,7 @@ def plot_mode_sensitivity(sens, tables, quantity, path, label, factor=1.0, unit=
         if mesh is not None:
             cb = fig.colorbar(mesh, ax=list(axs[r, :]), fraction=0.025, pad=0.01)
             cb.ax.tick_params(labelsize=7)
-            cb.set_label(f"{unit}/unit", fontsize=7)
+            cb.set_label(f"{UNIT_LABELS.get(unit, unit)} per unit", fontsize=7)
     for c, (title, *_rest) in enumerate(cols):
         axs[0, c].set_title(title, fontsize=8)
         axs[-1, c].set_xlabel("alpha at node (deg)", fontsize=8)

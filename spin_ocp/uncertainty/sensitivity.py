@@ -59,6 +59,10 @@ class SensitivityEngine:
         self.q = quantity_function(aircraft)
         zs = ca.MX.sym("z", 6)
         self.y8_of_z = ca.Function("y8_of_z", [zs], [reduced_state(zs), ca.jacobian(reduced_state(zs), zs)])
+        t0 = time.perf_counter()
+        for f in ("residual_jacobian", "residual_vjp", "f8", "eigen_gradient"):  # build once, up front
+            getattr(self.ps, f)
+        self.build_time_s = time.perf_counter() - t0  #: CasADi Function construction (once per aircraft)
 
     # ---- trims and eigenvalues with any tables ------------------------------------------------
     def retrim(self, z0, u, altitude_m, p=None, tol=1e-13, max_steps=30):
