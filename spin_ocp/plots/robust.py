@@ -25,9 +25,10 @@ def plot_robust_validation(schedules, validation, path, label):
     for name, st in validation["stats"].items():
         lost = np.sort([r[name][1] for r in rows if r[name][0]])
         if lost.size:
+            p95 = st["altitude_lost_p95_all_m"]
+            p95 = f"p95 {p95:.0f} m" if np.isfinite(p95) else "p95 none (> 5 % not recovered)"
             ax3.step(lost, np.arange(1, lost.size + 1) / len(rows), where="post", color=COLOURS.get(name),
-                     label=f"{name.replace('_', ' ')}: {100 * st['recovered_fraction']:.0f} % recovered, "
-                           f"p95 {st['altitude_lost_p95_all_m']:.0f} m")
+                     label=f"{name.replace('_', ' ')}: {100 * st['recovered_fraction']:.0f} % recovered, {p95}")
     ax3.axhline(0.95, color="k", lw=0.8, ls=":")
     ax3.set(xlabel="altitude lost (m)", ylabel="fraction of draws recovered within",
             title=f"{len(rows)} fresh table draws")
