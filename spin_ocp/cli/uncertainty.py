@@ -46,14 +46,18 @@ def cmd_uncertainty(args):
     results, engine = spin_sensitivities(ac, u, h)
     if not results:
         raise SpinOcpError("no spin mode at these controls; nothing to propagate (try spin-ocp spin-modes)")
-    um = load_uncertainty_model(args.model, engine.tables).scaled(args.sigma_scale)
+    model_file = Path(args.model)
+    repo_default = Path(__file__).resolve().parents[2] / args.model  # the shipped default, from anywhere
+    if not model_file.is_file() and not model_file.is_absolute() and repo_default.is_file():
+        model_file = repo_default
+    um = load_uncertainty_model(model_file, engine.tables).scaled(args.sigma_scale)
     sampler = FieldSampler(um, engine.tables)
     sigma1 = [first_order_sigma(sampler, s) for s in results]
     executor, closer = (None, None) if (args.workers == 0 and not args.scheduler) else make_executor(args.scheduler, args.workers)
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local process(es)"
     print(f"{label}\n{len(results)} mode(s); Monte Carlo of {args.draws} draws on {where}", flush=True)
     try:
-        mc = monte_carlo(ref, str(Path(args.model).resolve()), results, args.draws, args.seed, executor, args.sigma_scale)
+        mc = monte_carlo(ref, str(model_file.resolve()), results, args.draws, args.seed, executor, args.sigma_scale)
     finally:
         if closer:
             closer()
@@ -71,7 +75,7 @@ def cmd_uncertainty(args):
               f"stable {100 * st['stable_fraction']:.1f} %; sigma alpha first order {np.degrees(s1['alpha']):.2f} deg, "
               f"Monte Carlo {np.degrees(st['sigma']['alpha']):.2f} deg")
     write_json(out / "uncertainty.json", {
-        "aircraft": ac.name, "data": label, "model_file": str(args.model), "sigma_scale": args.sigma_scale,
+        "aircraft": ac.name, "data": label, "model_file": str(model_file), "sigma_scale": args.sigma_scale,
         "controls": {"de_deg": args.de, "dr_deg": args.dr, "da_deg": args.da}, "altitude_ft": args.altitude_ft,
         "draws": args.draws, "seed": args.seed, "wall_time_s": mc["wall_time_s"], "where": where,
         "aileron_pair_spread_used": um.pair_spread_used, "units": "SI (rad, m/s, m, 1/s)", "modes": modes})

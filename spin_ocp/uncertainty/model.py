@@ -9,7 +9,9 @@ covariance
     cov(v_ij, v_kl) = sigma^2 exp(-(alpha_i - alpha_k)^2 / (2 L_a^2) - (W_j - W_l)^2 / (2 L_W^2))
 
 (separable: K = K_alpha (x) K_Omega). The aileron increment at da = 0 is zero by definition and is
-never perturbed. With ``[aileron] use_pair_spread = true`` the aileron sigma of each coefficient is
+never perturbed. Fields are independent between blocks, including the beta > 0 base blocks that the
+processing maps from beta < 0 by spin symmetry (a simplification: their errors are in fact those of
+the mirrored block). With ``[aileron] use_pair_spread = true`` the aileron sigma of each coefficient is
 at least the spread between aileron pairs that the processing measured (processing_report.json).
 """
 
