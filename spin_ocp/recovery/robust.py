@@ -347,20 +347,13 @@ def _fly(problem, model, spin, kt, ku):
     return ok, float(spin.x[IX["altitude"]] - tr.x[:, IX["altitude"]].min()), float(tr.t[-1])
 
 
-_WORKER = {}
-
-
 def validation_chunk(problem_path, schedules, seeds):
     """Worker: per seed, per schedule (name -> (t, u) or 'standard'): (recovered, lost m, time s);
     a draw without a spin gives None for every schedule."""
     from .problem import load_recovery_problem
 
-    if problem_path not in _WORKER:
-        problem = load_recovery_problem(problem_path)
-        _WORKER.clear()
-        _WORKER[problem_path] = ScenarioFactory(problem, problem.robust.uncertainty_model, problem.robust.sigma_scale)
-    fac = _WORKER[problem_path]
-    problem = fac.problem
+    problem = load_recovery_problem(problem_path)
+    fac = ScenarioFactory(problem, problem.robust.uncertainty_model, problem.robust.sigma_scale)
     out = []
     for seed in seeds:
         sc = fac.scenario(seed)

@@ -60,31 +60,24 @@ def _run_draws(engine, sampler, nominal, u, altitude_m, seeds):
     return out
 
 
-_WORKER = {}
-
-
 def mc_chunk(aircraft_ref, model_path, sigma_scale, nominal, u, altitude_m, seeds):
-    """One chunk of draws in a worker (rebuilds the parametric model once per process)."""
+    """One chunk of draws in a worker: builds the parametric model (about 1 s), then re-trims."""
     from ..aircraft import load_aircraft
     from .model import FieldSampler, load_uncertainty_model
     from .sensitivity import SensitivityEngine
 
-    key = (aircraft_ref, model_path, sigma_scale)
-    if key not in _WORKER:
-        ac = load_aircraft(aircraft_ref)
-        engine = SensitivityEngine(ac)
-        um = load_uncertainty_model(model_path, engine.tables).scaled(sigma_scale)
-        _WORKER.clear()
-        _WORKER[key] = (engine, FieldSampler(um, engine.tables))
-    engine, sampler = _WORKER[key]
+    engine = SensitivityEngine(load_aircraft(aircraft_ref))
+    sampler = FieldSampler(load_uncertainty_model(model_path, engine.tables).scaled(sigma_scale), engine.tables)
     return _run_draws(engine, sampler, [(np.asarray(z), complex(l)) for z, l in nominal], u, altitude_m, seeds)
 
 
 def monte_carlo(aircraft_ref, model_path, results, draws, seed=0, executor=None, sigma_scale=1.0,
-                chunk=25, progress=True):
+                chunk=None, progress=True):
     """Monte Carlo over ``draws`` perturbed table sets for the modes of ``results`` (sensitivities).
 
-    ``executor`` None runs in this process; otherwise chunks go to ``executor.submit``.
+    ``executor`` None runs in this process; otherwise chunks go to ``executor.submit``. Each chunk
+    builds its own model (nothing is cached between calls); ``chunk`` defaults to draws / 8
+    (at least 10).
     Returns a dict: 'samples' (draws, modes, quantities + 2), 'wall_time_s'.
     """
     if draws < 1:
@@ -92,6 +85,7 @@ def monte_carlo(aircraft_ref, model_path, results, draws, seed=0, executor=None,
     u, h = np.asarray(results[0].mode.u, float), float(results[0].mode.altitude_m)
     nominal = [(s.z.tolist(), complex(s.eigenvalue)) for s in results]
     seeds = np.random.SeedSequence(seed).generate_state(draws)
+    chunk = chunk or max(10, -(-draws // 8))
     chunks = [seeds[i:i + chunk].tolist() for i in range(0, draws, chunk)]
     t0 = time.perf_counter()
     args = (str(aircraft_ref), str(model_path), float(sigma_scale), nominal, u.tolist(), h)
