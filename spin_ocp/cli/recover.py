@@ -33,6 +33,11 @@ def cmd_recover(args):
     from ..units import DEG
 
     problem = load_recovery_problem(args.problem)
+    if problem.robust is not None:
+        from ..errors import ProblemFileError
+
+        raise ProblemFileError(f"{args.problem} declares [robust] (several table scenarios): run "
+                               "'spin-ocp robust-recovery' on it, or remove [robust] for the nominal recovery")
     if args.N is not None:
         problem = problem.with_options(N=check.integer("--N", args.N, 4))
     if args.ipopt_output or args.verbose:
