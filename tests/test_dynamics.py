@@ -178,3 +178,32 @@ def test_mirrored_simulation_is_the_mirror_image(symmetric_model):
     assert np.max(np.abs(a.x[:, 5])) > 0.1  # it does rotate
     scale = np.array([100, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1000, 1000, 1000])  # m/s, rad, m to O(1)
     assert np.max(np.abs((b.x - MIRROR * a.x) / scale)) < 1e-7
+
+
+def test_jacobian_of_f_matches_central_differences(model):
+    """The exact Jacobian of f (through the alpha-dot loop's contracted 1-D splines, whose
+    coefficients depend on the state) equals central differences on states inside the tables."""
+    import casadi as ca
+
+    rng = np.random.default_rng(11)
+    z = ca.MX.sym("z", 17)
+    jac = ca.Function("f_jacobian", [z], [ca.jacobian(model.f(z[:13], z[13:]), z)])
+    lim = model.aircraft.controls.limits
+    for _ in range(12):
+        x0 = make_state(rng.uniform(35, 90), rng.uniform(5, 80) * DEG, rng.uniform(-12, 12) * DEG,
+                        *rng.uniform(-1.5, 1.5, 3), phi=rng.uniform(-1, 1), theta=rng.uniform(-1, 1),
+                        psi=0.3, altitude=3000.0)
+        u0 = np.array([rng.uniform(*lim["de"]) * 0.9, rng.uniform(*lim["dr"]) * 0.9, rng.uniform(*lim["da"]) * 0.9, 0])
+        z0 = np.concatenate([x0, u0])
+        J = np.asarray(jac(z0))
+        fd = np.empty_like(J)
+        for j in range(17):
+            h = 1e-6 * max(1.0, abs(z0[j]))
+            zp, zm = z0.copy(), z0.copy()
+            zp[j] += h
+            zm[j] -= h
+            fp = np.asarray(model.f(zp[:13], zp[13:])).ravel()
+            fm = np.asarray(model.f(zm[:13], zm[13:])).ravel()
+            fd[:, j] = (fp - fm) / (2 * h)
+        scale = np.abs(J).max(axis=1, keepdims=True) + 1e-3  # per state derivative
+        np.testing.assert_array_less(np.abs(J - fd) / scale, 1e-5)

@@ -104,9 +104,14 @@ class TableInterpolant:
         k = len(self.axes) - 1
         coeffs = self.last_axis_coefficients(self._clamp(ca.vertcat(*leading), range(k)))
         knots, degree, m = [list(self.last_axis_knots)], [self.degrees[-1]], len(self.outputs)
+        n = len(self.last_axis_knots) - self.degrees[-1] - 1  # basis functions along the last axis
+        # casadi.bspline drops the derivative with respect to symbolic coefficients, so the basis is
+        # evaluated with constant (identity) coefficients and contracted with ``coeffs`` here.
+        weights = ca.reshape(coeffs, m, n)
 
         def g(last):
-            return ca.bspline(self._clamp(last, [k]), coeffs, knots, degree, m, {})
+            return ca.mtimes(weights, ca.bspline(self._clamp(last, [k]), np.eye(n).ravel().tolist(), knots,
+                                                  degree, n, {}))
 
         return g
 
