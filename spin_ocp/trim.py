@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .compiled import build_nlpsol, compile_mode
 from .errors import TrimError
 from .units import DEG, FT, G0, KT
 
@@ -89,16 +90,52 @@ class RectilinearTrim:
         }
 
 
-def _trim_functions(model, V, altitude, thrust):
-    """(residual Function z -> 6, state Function z -> x, control Function z -> u)."""
-    z = ca.MX.sym("z", 6)
+def _trim_functions(model):
+    """(residual, state, control) Functions of (z, p), p = (V, altitude, thrust): one set per model."""
+    z, p = ca.MX.sym("z", 6), ca.MX.sym("p", 3)
     al, be, th, de, dr, da = (z[i] for i in range(6))
     quat = ca.vertcat(ca.cos(th / 2), 0, ca.sin(th / 2), 0)  # phi = psi = 0
-    x = ca.vertcat(V, al, be, 0, 0, 0, quat, 0, 0, altitude)
-    u = ca.vertcat(de, dr, da, thrust)
+    x = ca.vertcat(p[0], al, be, 0, 0, 0, quat, 0, 0, p[1])
+    u = ca.vertcat(de, dr, da, p[2])
     res = model.steady_f()(x, u)[0:6]
-    return (ca.Function("trim_residual", [z], [res]), ca.Function("trim_x", [z], [x]),
-            ca.Function("trim_u", [z], [u]))
+    return (ca.Function("trim_residual", [z, p], [res]), ca.Function("trim_x", [z, p], [x]),
+            ca.Function("trim_u", [z, p], [u]))
+
+
+class RectilinearTrimmer:
+    """CasADi objects of the rectilinear trim of one model, built once and reused for every
+    (V, altitude, thrust), which are NLP parameters: one (compiled) solver serves all trims."""
+
+    def __init__(self, model, print_level=0, compile=None):
+        self.model, self.compile = model, compile
+        self.residual, self.x_f, self.u_f = _trim_functions(model)
+        self.z, self.p = ca.MX.sym("z", 6), ca.MX.sym("p", 3)
+        self.opts = {"print_time": False, "ipopt": {"print_level": print_level, "sb": "yes", "tol": 1e-14,
+                                                     "constr_viol_tol": 1e-13, "max_iter": 200,
+                                                     "hessian_approximation": "exact"}}
+        self.build = build_nlpsol("rect_trim", {"x": self.z, "p": self.p, "f": 0,
+                                                "g": self.residual(self.z, self.p)}, self.opts, compile=compile)
+        self.solver = self.build.solver
+        self._ls = None
+
+    @property
+    def least_squares(self):
+        """min ||residual / scale||^2 inside the bounds (built on first failure only)."""
+        if self._ls is None:
+            scale = ca.vertcat(1.0 / self.p[0], 1, 1, 1, 1, 1)
+            self._ls = build_nlpsol("rect_trim_ls", {"x": self.z, "p": self.p,
+                                                     "f": ca.sumsqr(scale * self.residual(self.z, self.p))},
+                                    self.opts, compile=self.compile).solver
+        return self._ls
+
+
+def rectilinear_trimmer(model, print_level=0, compile=None) -> RectilinearTrimmer:
+    """The model's :class:`RectilinearTrimmer` for these settings (built on first use, kept on the model)."""
+    store = model.__dict__.setdefault("_rectilinear_trimmers", {})
+    key = (int(print_level), compile_mode(compile))
+    if key not in store:
+        store[key] = RectilinearTrimmer(model, print_level, key[1])
+    return store[key]
 
 
 def _bounds(aircraft):
@@ -123,7 +160,7 @@ def _alpha_guess(model, V, altitude):
     return float(alphas[above[0]] if above.size else alphas[int(np.argmax(CL))])
 
 
-def rectilinear_trim(model, V, altitude, thrust=0.0, guess=None, print_level=0) -> RectilinearTrim:
+def rectilinear_trim(model, V, altitude, thrust=0.0, guess=None, print_level=0, compile=None) -> RectilinearTrim:
     """Trim ``model`` (a :class:`~spin_ocp.dynamics.SpinModel`) in steady rectilinear flight.
 
     V [m/s] TRUE airspeed, altitude [m], thrust [N] (in [0, aircraft max]). ``guess`` is an
@@ -132,6 +169,8 @@ def rectilinear_trim(model, V, altitude, thrust=0.0, guess=None, print_level=0) 
     Raises :class:`TrimError` with ``.closest`` (a :class:`RectilinearTrim` with success False)
     when no trim exists inside the bounds (below the stall speed, or controls saturated), and
     :class:`TrimError` (no ``.closest``) for an altitude above the atmosphere model's 11 000 m.
+    ``compile``: "auto", True or False, see :func:`spin_ocp.compiled.build_nlpsol` (the solver is
+    built once per model and setting, with V, altitude and thrust as its parameters).
     """
     from .atmosphere import check_altitude
 
@@ -142,20 +181,26 @@ def rectilinear_trim(model, V, altitude, thrust=0.0, guess=None, print_level=0) 
         raise TrimError(f"thrust {thrust} N is outside [0, {ac.thrust.max_N}] N of {ac.name}; "
                         "choose a thrust inside the aircraft's range")
     altitude = check_altitude(altitude, f"rectilinear trim of {ac.name}", TrimError)
-    res_f, x_f, u_f = _trim_functions(model, V, altitude, thrust)
+    trimmer = rectilinear_trimmer(model, print_level, compile)
+    pv = np.array([V, altitude, thrust], float)
+
+    def res_f(zz):
+        return trimmer.residual(zz, pv)
+
+    def x_f(zz):
+        return trimmer.x_f(zz, pv)
+
+    def u_f(zz):
+        return trimmer.u_f(zz, pv)
     lbz, ubz = _bounds(ac)
     if guess is None:
         a0 = _alpha_guess(model, V, altitude)
         guess = np.array([a0, 0, a0 - 0.05, 0, 0, 0])
     z0 = np.clip(np.asarray(guess, float), lbz, ubz)  # starting point only (see the module notes)
 
-    z = ca.MX.sym("z", 6)
-    opts = {"print_time": False, "ipopt": {"print_level": print_level, "sb": "yes", "tol": 1e-14,
-                                            "constr_viol_tol": 1e-13, "max_iter": 200,
-                                            "hessian_approximation": "exact"}}
     t0 = time.perf_counter()
-    solver = ca.nlpsol("rect_trim", "ipopt", {"x": z, "f": 0, "g": res_f(z)}, opts)
-    sol = solver(x0=z0, lbx=lbz, ubx=ubz, lbg=0, ubg=0)
+    solver = trimmer.solver
+    sol = solver(x0=z0, p=pv, lbx=lbz, ubx=ubz, lbg=0, ubg=0)
     stats = solver.stats()
     zs = np.asarray(sol["x"], float).ravel()
     res = np.asarray(res_f(zs), float).ravel()
@@ -164,9 +209,8 @@ def rectilinear_trim(model, V, altitude, thrust=0.0, guess=None, print_level=0) 
     ok = norm <= RESIDUAL_TOL and all(np.isfinite(res))
     if not ok:
         # closest point: least squares on scaled residuals inside the same bounds
-        scale = np.array([1.0 / V, 1, 1, 1, 1, 1])
-        ls = ca.nlpsol("rect_trim_ls", "ipopt", {"x": z, "f": ca.sumsqr(scale * res_f(z))}, opts)
-        sol2 = ls(x0=z0, lbx=lbz, ubx=ubz)
+        ls = trimmer.least_squares
+        sol2 = ls(x0=z0, p=pv, lbx=lbz, ubx=ubz)
         z2 = np.asarray(sol2["x"], float).ravel()
         res2 = np.asarray(res_f(z2), float).ravel()
         if np.linalg.norm(res2) < norm or not np.isfinite(norm):

@@ -11,7 +11,7 @@ from ..results import OutputExistsError
 
 #: subcommand modules under spin_ocp.cli, each with add_parser(subparsers)
 COMMANDS = ("tables", "trim", "simulate", "spin_modes", "continuation", "atlas", "recover",
-            "codegen", "importers")
+            "codegen", "importers", "cache")
 
 
 def build_parser() -> argparse.ArgumentParser:

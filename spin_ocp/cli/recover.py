@@ -1,4 +1,4 @@
-"""``spin-ocp recover PROBLEM.toml --out DIR [--force] [--N N] [--quiet]``: optimal spin recovery."""
+"""``spin-ocp recover PROBLEM.toml --out DIR [--force] [--N N] [--no-compile]``: optimal spin recovery."""
 
 from __future__ import annotations
 
@@ -14,6 +14,8 @@ def add_parser(subparsers):
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.add_argument("--N", type=int, default=None, help="number of shooting intervals (overrides the file)")
     p.add_argument("--ipopt-output", action="store_true", help="print Ipopt's iteration lines")
+    p.add_argument("--no-compile", action="store_true",
+                   help="solve on CasADi's virtual machine instead of compiled, cached C")
     p.set_defaults(func=cmd_recover)
     return p
 
@@ -35,6 +37,8 @@ def cmd_recover(args):
         problem = problem.with_options(N=args.N)
     if args.ipopt_output:
         problem = problem.with_options(print_level=5)
+    if args.no_compile:
+        problem = problem.with_options(compile=False)
     res = solve_recovery(problem)
     write_json(out / "summary.json", res.summary())
     controls = {"time_s": res.t}  # the optimal controls at the nodes, linear in between

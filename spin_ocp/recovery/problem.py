@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ControlLimitError, ProblemFileError
+from ..errors import ControlLimitError, ProblemFileError, SpinOcpError
 from ..units import DEG, FT, KT
 
 OBJECTIVES = ("min_altitude_loss", "min_time")
@@ -89,6 +89,8 @@ class TranscriptionOptions:
     fixed_point_tol: float = 1e-2  #: contraction-bound tolerance of the alpha-dot loop in the NLP (2 iterations)
     print_level: int = 0
     threads: int = 2
+    #: "auto" (compiled C when a compiler exists), True or False (CasADi's virtual machine); see spin_ocp.compiled
+    compile: object = "auto"
     #: allowed re-simulation mismatch (adaptive CVODES vs the optimiser's nodes) per state group;
     #: keys of RESIM_TOLERANCE, missing ones take its defaults
     resim_tolerance: dict = field(default_factory=dict)
@@ -239,7 +241,7 @@ _SECTIONS = {
     "weights": {"control_rate", "time"},
     "controls": {"de_deg", "dr_deg", "da_deg", "de_rate_dps", "dr_rate_dps", "da_rate_dps", "thrust_rate_Nps"},
     "transcription": {"N", "integrator", "substeps", "hessian", "max_iter", "tol", "fixed_point_tol",
-                      "print_level", "threads"} | {f"resim_tol_{k[4:]}" for k in RESIM_TOLERANCE},
+                      "print_level", "threads", "compile"} | {f"resim_tol_{k[4:]}" for k in RESIM_TOLERANCE},
     "baselines": {"standard_de_forward_deg", "standard_de_delay_s", "standard_stop_rate_radps",
                   "standard_pull_de_deg", "report_neutral_delay_s", "report_trim_speed_kt", "t_max_s"},
 }
@@ -261,6 +263,17 @@ def _num(d, key, where, default):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ProblemFileError(f"{where}: '{key}' must be a number, got {v!r}")
     return float(v)
+
+
+def _compile_option(tr, where, default):
+    from ..compiled import compile_mode
+
+    if "compile" not in tr:
+        return default
+    try:
+        return compile_mode(tr["compile"], f"{where}: [transcription] compile")
+    except SpinOcpError as exc:
+        raise ProblemFileError(str(exc)) from None
 
 
 def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
@@ -320,6 +333,7 @@ def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
         fixed_point_tol=_num(tr, "fixed_point_tol", where, d.fixed_point_tol),
         print_level=int(_num(tr, "print_level", where, d.print_level)),
         threads=int(_num(tr, "threads", where, d.threads)),
+        compile=_compile_option(tr, where, d.compile),
         resim_tolerance={k: _num(tr, f"resim_tol_{k[4:]}", where, None) for k in RESIM_TOLERANCE
                          if f"resim_tol_{k[4:]}" in tr})
     b = cfg.get("baselines", {})

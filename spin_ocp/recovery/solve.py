@@ -76,6 +76,7 @@ class RecoveryResult:
     iterations: int
     solve_time_s: float
     hessian: str
+    solver_kind: str = ""  #: "compiled C (cached)", "compiled C (compiled now, X s)" or "virtual machine ..."
     resim: object = None  #: Trajectory of the re-simulated optimal controls
     mismatch: dict = field(default_factory=dict)
     baselines: dict = field(default_factory=dict)
@@ -125,7 +126,7 @@ class RecoveryResult:
             "final_alpha_deg": float(self.x[-1, 1] / DEG), "final_gamma_deg": float(self.y[-1, IY["gamma"]] / DEG),
             "final_rates_radps": self.x[-1, 3:6].tolist(), "final_speed_mps": float(self.x[-1, 0]),
             "ipopt_status": self.ipopt_status, "iterations": self.iterations, "solve_time_s": self.solve_time_s,
-            "hessian": self.hessian,
+            "hessian": self.hessian, "solver": self.solver_kind,
             "stages": [s.__dict__ for s in self.stages],
             "resimulation_mismatch": self.mismatch,
             "resimulation_tolerance": pr.resimulation_tolerance(),
@@ -221,9 +222,9 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     for n, b in bases.items():
         say(f"baseline {n}: altitude lost {b.altitude_lost_m:.1f} m, level after {b.time_to_level_s:.2f} s")
     t_build = time.perf_counter()
-    nlp = build_nlp(problem, spin.x, spin.u, nlp_model(problem))
-    say(f"NLP built: N = {nlp.N}, {nlp.n_w} variables, {len(nlp.lbg)} constraints, Hessian {nlp.hessian} "
-        f"({time.perf_counter() - t_build:.2f} s)")
+    nlp = build_nlp(problem, spin.x, spin.u, nlp_model(problem), say=progress)
+    say(f"NLP built: N = {nlp.N}, {nlp.n_w} variables, {len(nlp.lbg)} constraints, Hessian {nlp.hessian}, "
+        f"{_solver_kind(nlp.build)} ({time.perf_counter() - t_build:.2f} s)")
     if std is not None:
         X, C, R, T = guess_from_baseline(nlp, std, problem)
     else:
@@ -275,7 +276,7 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     Y = np.array([np.asarray(full.outputs(xk, ck), float).ravel() for xk, ck in zip(s2["X"], s2["C"])])
     res = RecoveryResult(problem, t, s2["X"], s2["C"], s2["R"], s2["T"], Y, spin, tuple(stages), status,
                          sum(s.iterations for s in stages), sum(s.solve_time_s for s in stages), nlp.hessian,
-                         baselines=bases)
+                         _solver_kind(nlp.build), baselines=bases)
     if resimulate:
         traj, mm = resimulate_result(full, res, dt_out)
         res = RecoveryResult(**{**res.__dict__, "resim": traj, "mismatch": mm})
@@ -287,6 +288,15 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
                 + "; ".join(exceeded) + "); the result is not trusted: raise [transcription] N or substeps, "
                 "or use integrator = \"cvodes\"")
     return res
+
+
+def _solver_kind(build) -> str:
+    """How the NLP's functions run, for messages and the summary."""
+    if build is None or not build.compiled:
+        return "virtual machine" + (f" ({build.message})" if build is not None and build.message else "")
+    if build.cache_hit:
+        return "compiled C (from the cache)"
+    return f"compiled C (compiled now in {build.compile_time_s:.1f} s)"
 
 
 def _raise_infeasible(nlp, problem, w, sol, status, unmet, stages):

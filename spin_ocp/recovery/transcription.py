@@ -93,6 +93,7 @@ class MultipleShootingNLP:
     idx_z: int
     idx_s: slice
     hessian: str
+    build: object = None  #: :class:`spin_ocp.compiled.Build`: compiled C or the virtual machine, cache hit
 
     # ---- packing -------------------------------------------------------------------------------
     def pack(self, X, C, R, T, z=None, s=None):
@@ -123,8 +124,12 @@ class MultipleShootingNLP:
         return out
 
 
-def build_nlp(problem, x0, u0, model=None) -> MultipleShootingNLP:
-    """Transcribe ``problem`` from the spin state ``x0`` (13) and controls ``u0`` (4)."""
+def build_nlp(problem, x0, u0, model=None, say=None) -> MultipleShootingNLP:
+    """Transcribe ``problem`` from the spin state ``x0`` (13) and controls ``u0`` (4).
+
+    The solver runs compiled C from the cache when ``problem.options.compile`` allows
+    (:func:`spin_ocp.compiled.build_nlpsol`); ``say`` receives its compile progress and messages.
+    """
     opt = problem.options
     N, M = opt.N, opt.substeps
     model = model or nlp_model(problem)
@@ -228,8 +233,13 @@ def build_nlp(problem, x0, u0, model=None) -> MultipleShootingNLP:
              # Ipopt relaxes bounds by ~1e-8 internally; project the answer back inside them, so
              # controls on their travel limits pass the re-simulation's limit check exactly
              "honor_original_bounds": "yes"}
-    solver = ca.nlpsol("spin_recovery", "ipopt", {"x": w, "p": rho, "f": J, "g": g},
-                       {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
+    from ..compiled import build_nlpsol
+
+    kw = {} if say is None else {"say": say}
+    built = build_nlpsol("spin_recovery", {"x": w, "p": rho, "f": J, "g": g},
+                         {"ipopt": ipopt, "print_time": False, "error_on_fail": False},
+                         compile=getattr(opt, "compile", None), **kw)
+    solver = built.solver
     g_fn = ca.Function("recovery_g", [w], [g])
     return MultipleShootingNLP(problem, N, solver, n_w, lbw / scale_w, ubw / scale_w, np.array(lbg),
-                               np.array(ubg), scale_w, labels, g_fn, idx_T, idx_z, idx_s, hess)
+                               np.array(ubg), scale_w, labels, g_fn, idx_T, idx_z, idx_s, hess, built)

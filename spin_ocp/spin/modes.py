@@ -65,9 +65,9 @@ def eigen_summary(ev):
 class ModeFinder:
     """CasADi objects for mode search and stability of one model (build once per process)."""
 
-    def __init__(self, model):
+    def __init__(self, model, compile=None):
         self.model = model
-        self.trimmer = SpinTrimmer(model)
+        self.trimmer = SpinTrimmer(model, compile=compile)
         self.f8 = reduced_dynamics(model)
 
     def stability(self, mode):

@@ -77,11 +77,15 @@ def spin_residual_function(model) -> ca.Function:
 class SpinTrimmer:
     """CasADi objects of the spin trim of one model (built once, reused over many solves).
 
-    Holds the residual Function, its Jacobian and an Ipopt solver per sign of Omega. Build one per
-    model and process; never pickle it (CasADi Functions do not travel between processes).
+    Holds the residual Function, its Jacobian and one Ipopt solver (controls and altitude are its
+    parameters, the sign of Omega is set by the bounds), compiled from cached C when ``compile``
+    allows (:func:`spin_ocp.compiled.build_nlpsol`). Build one per model and process; never
+    pickle it (CasADi Functions do not travel between processes).
     """
 
-    def __init__(self, model, ipopt_options=None):
+    def __init__(self, model, ipopt_options=None, compile=None):
+        from ..compiled import build_nlpsol
+
         self.model = model
         self.residual = spin_residual_function(model)
         z, u, h = ca.MX.sym("z", 6), ca.MX.sym("u", 4), ca.MX.sym("h", 1)
@@ -94,7 +98,8 @@ class SpinTrimmer:
                 "ipopt.mu_strategy": "adaptive", "ipopt.nlp_scaling_method": "none",
                 "error_on_fail": False}
         opts.update(ipopt_options or {})
-        self.solver = ca.nlpsol("spin_trim", "ipopt", nlp, opts)
+        self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile)
+        self.solver = self.build.solver
 
     def bounds(self, sign):
         """Box of (V, alpha, beta, Omega, theta, phi) for a spin of the given sign of Omega."""

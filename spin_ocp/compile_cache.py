@@ -1,0 +1,306 @@
+"""On-disk cache of compiled CasADi C code, keyed by a content hash.
+
+An entry is a folder ``<cache>/<key>/`` holding ``code.so`` (the shared library) and
+``meta.json`` (the record: key, name, casadi version, platform, compiler, flags, sha256 of the
+library, C size, compile time, creation time). The key is the sha256 of the content the C is
+generated from (:mod:`spin_ocp.compiled` passes the serialized CasADi expression graph, which
+holds every table constant, and the solver options) together with the compiler's identity, the
+flags, the casadi version and the platform, so any change of the aircraft's tables, of the
+problem's structure or of the toolchain gives a new entry.
+
+Where the cache lives (platform convention, first that applies):
+
+1. ``$SPIN_OCP_CACHE`` (tests and notebooks point it at a temporary folder);
+2. ``$XDG_CACHE_HOME/spin_ocp``;
+3. ``~/.cache/spin_ocp``.
+
+Safety: an entry is used only when its record matches the key, the casadi version and the
+platform and the library's sha256 matches the record; anything else (stale, foreign, corrupt,
+half-written) is removed and rebuilt, never loaded. Entries are built in a temporary folder
+inside the cache and renamed into place (atomic on POSIX), so a concurrent process sees either
+no entry or a whole one.
+
+Compilation: the generated file's large constant arrays (the B-spline tables and their
+derivatives) are split into a second translation unit compiled without optimisation, in
+parallel with the code itself (``-O1`` by default): the tables need no optimiser and were most
+of gcc's time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import SpinOcpError
+
+ENV_CACHE = "SPIN_OCP_CACHE"
+LIBRARY = "code.so"
+META = "meta.json"
+FORMAT = 1  #: version of the entry layout; part of the key
+DEFAULT_FLAGS = ("-O1",)
+DATA_FLAGS = ("-O0",)
+
+
+class CompileError(SpinOcpError):
+    """The C compiler failed or is missing where compiling was required; the message says what to try."""
+
+
+@dataclass(frozen=True)
+class Compiler:
+    """A C compiler: the command (argv prefix) and its ``--version`` first line."""
+
+    command: tuple
+    version: str
+
+
+def cache_dir() -> Path:
+    """The cache folder (not created): $SPIN_OCP_CACHE, $XDG_CACHE_HOME/spin_ocp or ~/.cache/spin_ocp."""
+    env = os.environ.get(ENV_CACHE)
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "spin_ocp"
+
+
+def find_compiler() -> Compiler | None:
+    """The C compiler to use: ``$CC`` if set (None if it does not run), else gcc or cc on PATH."""
+    cc = os.environ.get("CC")
+    cands = [shlex.split(cc)] if cc else [[n] for n in ("gcc", "cc")]
+    for cmd in cands:
+        if not cmd or shutil.which(cmd[0]) is None:
+            continue
+        try:
+            out = subprocess.run(cmd + ["--version"], capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.SubprocessError):
+            continue
+        if out.returncode == 0:
+            first = (out.stdout.strip().splitlines() or ["?"])[0]
+            return Compiler(tuple(cmd), first)
+    return None
+
+
+def platform_tag() -> str:
+    """Operating system, machine and Python ABI: an entry built elsewhere is foreign."""
+    return f"{sys.platform}-{platform.machine()}-py{sys.version_info[0]}.{sys.version_info[1]}"
+
+
+def _casadi_version():
+    import casadi
+
+    return casadi.__version__
+
+
+def entry_key(content: str, compiler: Compiler, flags=DEFAULT_FLAGS) -> str:
+    """sha256 of ``content`` (what the C is generated from), compiler identity, flags, casadi
+    version, platform and entry format."""
+    h = hashlib.sha256()
+    for part in (f"format {FORMAT}", " ".join(compiler.command), compiler.version, " ".join(flags),
+                 " ".join(DATA_FLAGS), _casadi_version(), platform_tag()):
+        h.update(part.encode())
+        h.update(b"\0")
+    h.update(content.encode())
+    return h.hexdigest()
+
+
+def _sha256_file(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+# ---- lookup -----------------------------------------------------------------------------------
+def check_entry(folder: Path, key: str | None = None) -> str | None:
+    """None if ``folder`` is a valid entry (for ``key`` if given), else why it is not."""
+    meta_path, lib = folder / META, folder / LIBRARY
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError):
+        return "missing or unreadable meta.json"
+    if not isinstance(meta, dict):
+        return "meta.json is not a record"
+    if key is not None and meta.get("key") != key:
+        return "key differs from the folder name"
+    if meta.get("key") != folder.name:
+        return "key differs from the folder name"
+    if meta.get("casadi") != _casadi_version():
+        return f"built for casadi {meta.get('casadi')}, running {_casadi_version()}"
+    if meta.get("platform") != platform_tag():
+        return f"built on {meta.get('platform')}, running on {platform_tag()}"
+    if not lib.is_file():
+        return "library missing"
+    if _sha256_file(lib) != meta.get("library_sha256"):
+        return "library checksum differs from the record (corrupt or modified)"
+    return None
+
+
+def lookup(key: str, say=None) -> Path | None:
+    """The library of a valid entry ``key``, or None; an invalid entry is removed (and said)."""
+    folder = cache_dir() / key
+    if not folder.exists():
+        return None
+    why = check_entry(folder, key)
+    if why is None:
+        return folder / LIBRARY
+    if say:
+        say(f"compiled cache: entry {key[:12]} rejected ({why}); rebuilding it")
+    _remove(folder)
+    return None
+
+
+def _remove(folder: Path):
+    """Remove an entry by first renaming it aside (so nobody loads it half-deleted)."""
+    trash = folder.with_name(f".trash-{folder.name}-{os.getpid()}-{time.monotonic_ns()}")
+    try:
+        os.replace(folder, trash)
+    except OSError:
+        return
+    shutil.rmtree(trash, ignore_errors=True)
+
+
+# ---- build ------------------------------------------------------------------------------------
+_CONST = re.compile(r"^static const casadi_real (casadi_c\d+)\[(\d+)\] = \n?(  \{.*?\};)\n",
+                    re.MULTILINE | re.DOTALL)
+_PREFIX = re.compile(r"#define CASADI_PREFIX\(ID\) (\w+)_ ## ID")
+
+
+def split_constants(c_text: str, min_size=1000):
+    """(code, data): the C text with its large constant arrays moved to a second file.
+
+    In the code they become ``extern`` declarations; the data file defines them under the same
+    (prefixed) symbol names. Returns (c_text, None) when there is nothing large to move.
+    """
+    m = _PREFIX.search(c_text)
+    if m is None:
+        return c_text, None
+    prefix, data = m.group(1), []
+
+    def move(match):
+        name, size, body = match.group(1), int(match.group(2)), match.group(3)
+        if size < min_size:
+            return match.group(0)
+        sym = prefix + "_" + name[len("casadi_"):]
+        data.append(f"const double {sym}[{size}] =\n{body}\n")
+        return f"extern const casadi_real {name}[{size}];\n"
+
+    code = _CONST.sub(move, c_text)
+    if not data:
+        return c_text, None
+    return code, "/* constant tables of the generated code (spin_ocp.compile_cache) */\n" + "".join(data)
+
+
+def _compile(compiler, folder, c_text, flags, say, name):
+    code, data = split_constants(c_text)
+    (folder / "code.c").write_text(code)
+    objs, procs = [], []
+    units = [("code.c", flags)]
+    if data is not None:
+        (folder / "data.c").write_text(data)
+        units.append(("data.c", DATA_FLAGS))
+    for src, fl in units:
+        obj = src[:-2] + ".o"
+        cmd = list(compiler.command) + list(fl) + ["-fPIC", "-c", src, "-o", obj]
+        procs.append((cmd, subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                            text=True)))
+        objs.append(obj)
+    t0 = time.perf_counter()
+    for cmd, p in procs:
+        while True:
+            try:
+                out, _ = p.communicate(timeout=15)
+                break
+            except subprocess.TimeoutExpired:
+                if say:
+                    say(f"compiling {name}: {time.perf_counter() - t0:.0f} s ...")
+        if p.returncode != 0:
+            raise CompileError(f"C compiler failed on the generated code of {name} ({' '.join(cmd)}): "
+                               f"{out.strip()[-800:]}; solve on the virtual machine (--no-compile) instead")
+    link = list(compiler.command) + ["-shared", "-o", LIBRARY] + objs + ["-lm"]
+    out = subprocess.run(link, cwd=folder, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise CompileError(f"linking the generated code of {name} failed ({' '.join(link)}): "
+                           f"{(out.stdout + out.stderr).strip()[-800:]}")
+    for f in ["code.c", "data.c"] + objs:  # keep only the library and its record
+        (folder / f).unlink(missing_ok=True)
+
+
+def build(key: str, c_text: str, compiler: Compiler, name: str, flags=DEFAULT_FLAGS, say=None) -> Path:
+    """Compile ``c_text`` into entry ``key`` (atomically); returns the library path."""
+    root = cache_dir()
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
+    try:
+        t0 = time.perf_counter()
+        if say:
+            say(f"compiling {name}: {len(c_text) / 1e6:.1f} MB of C with {compiler.command[0]} "
+                f"{' '.join(flags)} into {root} (once; later runs load it)")
+        _compile(compiler, tmp, c_text, flags, say, name)
+        dt = time.perf_counter() - t0
+        meta = {"key": key, "name": name, "casadi": _casadi_version(), "platform": platform_tag(),
+                "compiler": " ".join(compiler.command), "compiler_version": compiler.version,
+                "flags": list(flags), "c_bytes": len(c_text), "compile_time_s": dt,
+                "library_sha256": _sha256_file(tmp / LIBRARY), "created_utc": time.strftime(
+                    "%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "format": FORMAT}
+        (tmp / META).write_text(json.dumps(meta, indent=2) + "\n")
+        if say:
+            say(f"compiled {name} in {dt:.1f} s")
+        final = root / key
+        try:
+            os.rename(tmp, final)  # atomic; fails if another process got there first
+        except OSError:
+            if check_entry(final, key) is not None:  # theirs is bad: replace it
+                _remove(final)
+                os.rename(tmp, final)
+        return final / LIBRARY
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+# ---- listing ----------------------------------------------------------------------------------
+def list_entries() -> list:
+    """Records of every entry in the cache (each with 'valid' and, if not, 'problem'), newest first."""
+    root = cache_dir()
+    out = []
+    if not root.is_dir():
+        return out
+    for folder in root.iterdir():
+        if not folder.is_dir() or folder.name.startswith("."):
+            continue
+        try:
+            meta = json.loads((folder / META).read_text())
+        except (OSError, ValueError):
+            meta = {}
+        meta = meta if isinstance(meta, dict) else {}
+        why = check_entry(folder)
+        lib = folder / LIBRARY
+        meta.update(folder=str(folder), valid=why is None, problem=why or "",
+                    library_bytes=lib.stat().st_size if lib.is_file() else 0)
+        out.append(meta)
+    return sorted(out, key=lambda m: m.get("created_utc", ""), reverse=True)
+
+
+def clear() -> int:
+    """Remove every entry (and leftover temporary folders); returns how many folders were removed."""
+    root = cache_dir()
+    n = 0
+    if not root.is_dir():
+        return 0
+    for folder in root.iterdir():
+        if folder.is_dir() and (len(folder.name) == 64 or folder.name.startswith((".build-", ".trash-"))):
+            _remove(folder) if not folder.name.startswith(".") else shutil.rmtree(folder, ignore_errors=True)
+            n += 1
+    return n
