@@ -202,11 +202,69 @@ def split_constants(c_text: str, min_size=1000):
     return code, "/* constant tables of the generated code (spin_ocp.compile_cache) */\n" + "".join(data)
 
 
+_ITEM = re.compile(r"^(?:/\*[^\n]*\*/\n)?(?=static int casadi_f\d+\(|CASADI_SYMBOL_EXPORT |struct casadi_thread_worker)",
+                   re.MULTILINE)
+_FDEF = re.compile(r"^static int (casadi_f\d+)\(", re.MULTILINE)
+_FSIG = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)"
+
+
+def split_code(code: str, parts=2, min_bytes=2_000_000):
+    """The generated code as ``parts`` translation units that compile in parallel (list of texts).
+
+    The preamble (macros, helpers, sparsity patterns) is copied into every unit; the function
+    definitions are cut into contiguous runs of similar size. CasADi defines every function
+    before its first use, so a later unit only calls earlier ones: those lose ``static`` and
+    get prototypes in the later units, whose copies of the preamble's global helpers and
+    exported functions become ``static``. A thread-map worker stays with its map function.
+    Small code (below ``min_bytes``) stays one unit.
+    """
+    first = _FDEF.search(code)
+    if parts < 2 or len(code) < min_bytes or first is None:
+        return [code]
+    start = code.rfind("\n", 0, max(first.start() - 1, 0)) + 1
+    if not code[start:first.start()].startswith("/*"):
+        start = first.start()
+    pre, body = code[:start], code[start:]
+    cuts = [m.start() for m in _ITEM.finditer(body)] + [len(body)]
+    items = [body[a:b] for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    if cuts[0] > 0:
+        items.insert(0, body[:cuts[0]])
+    merged, glue = [], False  # glue a thread worker (struct + worker) to the map function after it
+    for it in items:
+        if glue:
+            merged[-1] += it
+        else:
+            merged.append(it)
+        glue = it.lstrip().startswith("struct casadi_thread_worker")
+    target, runs, acc = len(body) / parts, [[]], 0
+    for it in merged:
+        if acc >= target * len(runs) and len(runs) < parts:
+            runs.append([])
+        runs[-1].append(it)
+        acc += len(it)
+    runs = ["".join(r) for r in runs if r]
+    if len(runs) < 2:
+        return [code]
+    later_pre = re.sub(r"^CASADI_SYMBOL_EXPORT ", "static ", pre, flags=re.MULTILINE)
+    later_pre = re.sub(r"^(void|casadi_real|casadi_int|int) (casadi_\w+\()", r"static \1 \2", later_pre,
+                       flags=re.MULTILINE)
+    units, defined = [], []
+    for i, run in enumerate(runs):
+        mine = _FDEF.findall(run)
+        if i < len(runs) - 1:  # called from later units: external linkage (hidden in the library)
+            run = _FDEF.sub(r"int \1(", run)
+        protos = "".join(f"int {f}{_FSIG};\n" for f in defined)
+        units.append((pre if i == 0 else later_pre) + protos + run)
+        defined += mine
+    return units
+
+
 def _compile(compiler, folder, c_text, flags, say, name):
     code, data = split_constants(c_text)
-    (folder / "code.c").write_text(code)
-    objs, procs = [], []
-    units = [("code.c", flags)]
+    objs, procs, units = [], [], []
+    for i, text in enumerate(split_code(code, parts=max(1, min(os.cpu_count() or 1, 4)))):
+        (folder / f"code{i}.c").write_text(text)
+        units.append((f"code{i}.c", flags))
     if data is not None:
         (folder / "data.c").write_text(data)
         units.append(("data.c", DATA_FLAGS))
@@ -233,8 +291,18 @@ def _compile(compiler, folder, c_text, flags, say, name):
     if out.returncode != 0:
         raise CompileError(f"linking the generated code of {name} failed ({' '.join(link)}): "
                            f"{(out.stdout + out.stderr).strip()[-800:]}")
-    for f in ["code.c", "data.c"] + objs:  # keep only the library and its record
+    for src, _ in units:  # keep only the library and its record
+        (folder / src).unlink(missing_ok=True)
+    for f in objs:
         (folder / f).unlink(missing_ok=True)
+    return [src for src, _ in units]
+
+
+def _children_cpu():
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def build(key: str, c_text: str, compiler: Compiler, name: str, flags=DEFAULT_FLAGS, say=None) -> Path:
@@ -243,20 +311,21 @@ def build(key: str, c_text: str, compiler: Compiler, name: str, flags=DEFAULT_FL
     root.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
     try:
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), _children_cpu()
         if say:
             say(f"compiling {name}: {len(c_text) / 1e6:.1f} MB of C with {compiler.command[0]} "
                 f"{' '.join(flags)} into {root} (once; later runs load it)")
-        _compile(compiler, tmp, c_text, flags, say, name)
-        dt = time.perf_counter() - t0
+        units = _compile(compiler, tmp, c_text, flags, say, name)
+        dt, cpu = time.perf_counter() - t0, _children_cpu() - cpu0
         meta = {"key": key, "name": name, "casadi": _casadi_version(), "platform": platform_tag(),
                 "compiler": " ".join(compiler.command), "compiler_version": compiler.version,
-                "flags": list(flags), "c_bytes": len(c_text), "compile_time_s": dt,
+                "flags": list(flags), "c_bytes": len(c_text), "compile_time_s": dt, "compile_cpu_s": cpu,
+                "units": units,
                 "library_sha256": _sha256_file(tmp / LIBRARY), "created_utc": time.strftime(
                     "%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "format": FORMAT}
         (tmp / META).write_text(json.dumps(meta, indent=2) + "\n")
         if say:
-            say(f"compiled {name} in {dt:.1f} s")
+            say(f"compiled {name} in {dt:.1f} s ({cpu:.0f} s of CPU over the parallel units)")
         final = root / key
         try:
             os.rename(tmp, final)  # atomic; fails if another process got there first

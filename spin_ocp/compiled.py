@@ -13,8 +13,11 @@ happened (compiled or not, cache hit, compile time, message).
 
 ``compile``:
 
-* ``"auto"`` (default) -- compile when a C compiler is found; otherwise the VM runs, with one
-  message saying so;
+* ``"auto"`` (default) -- where compiling pays for itself (``auto_compiles=True``, the recovery
+  OCP: seconds of Hessian evaluations per solve), compile when a C compiler is found, otherwise
+  the VM runs with one message saying so; where it does not (``auto_compiles=False``, the small
+  trim NLPs: a compile of the tables' Hessians costs tens of seconds and saves milliseconds per
+  solve), the VM runs;
 * ``True`` -- compile; :class:`~spin_ocp.compile_cache.CompileError` if there is no compiler;
 * ``False`` -- the VM (``--no-compile`` on the command line, ``compile = false`` in a problem file).
 
@@ -145,14 +148,16 @@ def _library(name, functions, mode, flags, say):
     return lib, dict(cache_hit=hit, key=key, compile_time_s=t_comp, codegen_time_s=t_gen, message="")
 
 
-def build_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=cc.DEFAULT_FLAGS) -> Build:
+def build_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=cc.DEFAULT_FLAGS,
+                 auto_compiles=True) -> Build:
     """An Ipopt nlpsol of ``nlp`` (dict x, p, f, g of CasADi expressions) with options ``opts``,
     compiled from cached C when ``compile`` allows; see the module notes. Returns a :class:`Build`."""
     opts = dict(opts or {})
     mode = compile_mode(compile, f"nlpsol {name}")
     vm = ca.nlpsol(name, "ipopt", nlp, opts)
-    if mode is False:
-        return Build(vm, False, False, "", "", 0.0, 0.0, "virtual machine requested")
+    if mode is False or (mode == "auto" and not auto_compiles):
+        why = "virtual machine requested" if mode is False else "virtual machine (compiling does not pay here)"
+        return Build(vm, False, False, "", "", 0.0, 0.0, why)
     lazy = _Lazy([vm.oracle()], lambda: nlp_functions(vm), ["nlpsol ipopt"] + list(vm.get_function()))
     lib, info = _library(name, lazy, mode, flags, say)
     if lib is None:
@@ -161,9 +166,10 @@ def build_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=cc.DEFAU
     return Build(solver, True, library=str(lib), **info)
 
 
-def make_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=cc.DEFAULT_FLAGS) -> ca.Function:
+def make_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=cc.DEFAULT_FLAGS,
+                auto_compiles=True) -> ca.Function:
     """The solver of :func:`build_nlpsol` alone (a CasADi nlpsol Function)."""
-    return build_nlpsol(name, nlp, opts, compile, say, flags).solver
+    return build_nlpsol(name, nlp, opts, compile, say, flags, auto_compiles).solver
 
 
 def build_function(fun: ca.Function, compile=None, say=_stderr, flags=cc.DEFAULT_FLAGS) -> Build:

@@ -114,7 +114,8 @@ class RectilinearTrimmer:
                                                      "constr_viol_tol": 1e-13, "max_iter": 200,
                                                      "hessian_approximation": "exact"}}
         self.build = build_nlpsol("rect_trim", {"x": self.z, "p": self.p, "f": 0,
-                                                "g": self.residual(self.z, self.p)}, self.opts, compile=compile)
+                                                "g": self.residual(self.z, self.p)}, self.opts, compile=compile,
+                                  auto_compiles=False)
         self.solver = self.build.solver
         self._ls = None
 
@@ -125,7 +126,7 @@ class RectilinearTrimmer:
             scale = ca.vertcat(1.0 / self.p[0], 1, 1, 1, 1, 1)
             self._ls = build_nlpsol("rect_trim_ls", {"x": self.z, "p": self.p,
                                                      "f": ca.sumsqr(scale * self.residual(self.z, self.p))},
-                                    self.opts, compile=self.compile).solver
+                                    self.opts, compile=self.compile, auto_compiles=False).solver
         return self._ls
 
 

@@ -189,7 +189,7 @@ def _controls_on_limits(nlp, sol, problem):
 
 
 def _run(nlp, w0, lbw, ubw, rho, lam_x0=None, lam_g0=None):
-    args = dict(x0=w0, lbx=lbw, ubx=ubw, lbg=nlp.lbg, ubg=nlp.ubg, p=rho)
+    args = dict(x0=w0, lbx=lbw, ubx=ubw, lbg=nlp.lbg, ubg=nlp.ubg, p=nlp.parameters(rho))
     if lam_x0 is not None:
         args.update(lam_x0=lam_x0, lam_g0=lam_g0)
     t0 = time.perf_counter()

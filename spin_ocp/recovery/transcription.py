@@ -94,6 +94,11 @@ class MultipleShootingNLP:
     idx_s: slice
     hessian: str
     build: object = None  #: :class:`spin_ocp.compiled.Build`: compiled C or the virtual machine, cache hit
+    h0: float = 0.0  #: initial altitude, m (an NLP parameter)
+
+    def parameters(self, rho):
+        """The solver's parameter vector p = (rho, initial altitude) for penalty weight ``rho``."""
+        return np.array([rho, self.h0], float)
 
     # ---- packing -------------------------------------------------------------------------------
     def pack(self, X, C, R, T, z=None, s=None):
@@ -193,10 +198,13 @@ def build_nlp(problem, x0, u0, model=None, say=None) -> MultipleShootingNLP:
     rl = problem.control_rate_limits()
     rate_ref = np.array([rl["de"], rl["dr"], rl["da"], max(problem.thrust_rate_Nps, 1.0)])
     reg = problem.control_rate_weight * h * ca.sumsqr(Rk / ca.DM(rate_ref))
-    rho = ca.MX.sym("rho")  # penalty weight of the slacks (homotopy parameter)
+    # parameters: rho, the penalty weight of the slacks (homotopy), and the initial altitude (a
+    # parameter rather than a constant, so one compiled solver serves spins at every altitude)
+    par = ca.MX.sym("p", 2)
+    rho, h0 = par[0], par[1]
     penalty = rho * ca.sum1(s / ca.DM(SLACK_SCALE))
     if problem.objective == "min_altitude_loss":
-        J = (x0[IX["altitude"]] - z) / ALT_SCALE + problem.time_weight * T + reg + penalty
+        J = (h0 - z) / ALT_SCALE + problem.time_weight * T + reg + penalty
     else:
         J = T / T_SCALE + reg + penalty
 
@@ -236,10 +244,11 @@ def build_nlp(problem, x0, u0, model=None, say=None) -> MultipleShootingNLP:
     from ..compiled import build_nlpsol
 
     kw = {} if say is None else {"say": say}
-    built = build_nlpsol("spin_recovery", {"x": w, "p": rho, "f": J, "g": g},
+    built = build_nlpsol("spin_recovery", {"x": w, "p": par, "f": J, "g": g},
                          {"ipopt": ipopt, "print_time": False, "error_on_fail": False},
                          compile=getattr(opt, "compile", None), **kw)
     solver = built.solver
     g_fn = ca.Function("recovery_g", [w], [g])
     return MultipleShootingNLP(problem, N, solver, n_w, lbw / scale_w, ubw / scale_w, np.array(lbg),
-                               np.array(ubg), scale_w, labels, g_fn, idx_T, idx_z, idx_s, hess, built)
+                               np.array(ubg), scale_w, labels, g_fn, idx_T, idx_z, idx_s, hess, built,
+                               float(x0[IX["altitude"]]))

@@ -98,7 +98,7 @@ class SpinTrimmer:
                 "ipopt.mu_strategy": "adaptive", "ipopt.nlp_scaling_method": "none",
                 "error_on_fail": False}
         opts.update(ipopt_options or {})
-        self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile)
+        self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile, auto_compiles=False)
         self.solver = self.build.solver
 
     def bounds(self, sign):

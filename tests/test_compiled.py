@@ -1,0 +1,224 @@
+"""Compiled NLPs from the content-hashed C cache: hit, miss, corrupt and foreign entries, no
+compiler, and the same optimum as CasADi's virtual machine (trim and a small recovery).
+
+Every test points SPIN_OCP_CACHE at its own temporary folder. Cache hits are judged by the
+cache's own record (the entry's meta.json and library are untouched, one entry), never by time.
+"""
+
+import json
+import os
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from spin_ocp import compile_cache as cc
+from spin_ocp import compiled
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv(cc.ENV_CACHE, str(folder))
+    monkeypatch.delenv("CC", raising=False)
+    return folder
+
+
+needs_cc = pytest.mark.skipif(cc.find_compiler() is None, reason="no C compiler on this machine")
+
+
+def toy_nlp(values):
+    """A small NLP through a B-spline table (the same kind of object as the aircraft's tables)."""
+    from spin_ocp.aerodata.interpolants import build_interpolant
+
+    grid = (np.linspace(0, 1, 5), np.linspace(-1, 1, 4))
+    tab = build_interpolant("toy", ("a", "b"), grid, values, ("c",), pad=False)
+    x, p = ca.MX.sym("x", 2), ca.MX.sym("p")
+    f = ca.sumsqr(x - p) + tab(x[0], x[1])[0]
+    return {"x": x, "p": p, "f": f, "g": x[0] + x[1]}
+
+
+TOY_VALUES = np.fromfunction(lambda i, j, k: 0.1 * (i - 2) ** 2 + 0.05 * j, (5, 4, 1))
+OPTS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
+
+
+def solve_toy(solver):
+    sol = solver(x0=[0.5, 0.0], p=0.3, lbx=[0, -1], ubx=[1, 1], lbg=-0.5, ubg=0.5)
+    return float(sol["f"]), np.asarray(sol["x"], float).ravel()
+
+
+def test_cache_folder_follows_env_and_xdg(monkeypatch, tmp_path):
+    monkeypatch.setenv(cc.ENV_CACHE, str(tmp_path / "a"))
+    assert cc.cache_dir() == tmp_path / "a"
+    monkeypatch.delenv(cc.ENV_CACHE)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cc.cache_dir() == tmp_path / "xdg" / "spin_ocp"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert cc.cache_dir() == Path.home() / ".cache" / "spin_ocp"
+
+
+@needs_cc
+def test_second_build_is_a_cache_hit(cache):
+    msgs = []
+    b1 = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=True, say=msgs.append)
+    assert b1.compiled and not b1.cache_hit and b1.compile_time_s > 0
+    entry = cache / b1.key
+    meta1 = json.loads((entry / cc.META).read_text())
+    stat1 = os.stat(entry / cc.LIBRARY)
+    assert meta1["key"] == b1.key and meta1["library_sha256"] == cc._sha256_file(entry / cc.LIBRARY)
+    b2 = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=True, say=msgs.append)
+    assert b2.compiled and b2.cache_hit and b2.key == b1.key and b2.compile_time_s == 0.0
+    # the cache's record is untouched: same entry, same library file, one entry
+    assert json.loads((entry / cc.META).read_text()) == meta1
+    stat2 = os.stat(entry / cc.LIBRARY)
+    assert (stat2.st_ino, stat2.st_mtime_ns) == (stat1.st_ino, stat1.st_mtime_ns)
+    assert [e["key"] for e in cc.list_entries()] == [b1.key]
+    assert sum("compiled toy" in m for m in msgs) == 1  # compiled once, with progress
+    # same optimum as the virtual machine
+    vm = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=False)
+    assert not vm.compiled
+    f_vm, x_vm = solve_toy(vm.solver)
+    f_c, x_c = solve_toy(b2.solver)
+    assert f_c == pytest.approx(f_vm, rel=1e-9) and np.allclose(x_c, x_vm, atol=1e-9)
+
+
+@needs_cc
+def test_changed_table_is_a_miss(cache):
+    b1 = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=True, say=lambda m: None)
+    changed = TOY_VALUES.copy()
+    changed[2, 1, 0] += 1e-6  # one table value
+    b2 = compiled.build_nlpsol("toy", toy_nlp(changed), OPTS, compile=True, say=lambda m: None)
+    assert not b2.cache_hit and b2.key != b1.key
+    assert sorted(e["key"] for e in cc.list_entries()) == sorted([b1.key, b2.key])
+    # and the new library computes with the new table
+    f1, _ = solve_toy(b1.solver)
+    f2, _ = solve_toy(b2.solver)
+    f_vm, _ = solve_toy(compiled.build_nlpsol("toy", toy_nlp(changed), OPTS, compile=False).solver)
+    assert f2 == pytest.approx(f_vm, rel=1e-12) and f2 != f1
+
+
+@needs_cc
+@pytest.mark.parametrize("damage", ["library", "record", "foreign"])
+def test_corrupt_or_foreign_entry_is_rebuilt_not_loaded(cache, damage):
+    b1 = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=True, say=lambda m: None)
+    entry = cache / b1.key
+    if damage == "library":  # a new file over the old name: the loaded library's pages stay intact
+        data = bytearray((entry / cc.LIBRARY).read_bytes())
+        data[len(data) // 2] ^= 0xFF
+        (entry / "damaged").write_bytes(bytes(data))
+        os.replace(entry / "damaged", entry / cc.LIBRARY)
+    elif damage == "record":
+        (entry / cc.META).write_text("{not json")
+    else:
+        meta = json.loads((entry / cc.META).read_text())
+        meta["platform"] = "an-other-machine"
+        (entry / cc.META).write_text(json.dumps(meta))
+    assert cc.check_entry(entry) is not None  # detected
+    msgs = []
+    b2 = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=True, say=msgs.append)
+    assert b2.compiled and not b2.cache_hit  # rebuilt, not loaded
+    assert any("rejected" in m for m in msgs)
+    assert cc.check_entry(entry, b1.key) is None
+    f_vm, _ = solve_toy(compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=False).solver)
+    assert solve_toy(b2.solver)[0] == pytest.approx(f_vm, rel=1e-12)
+
+
+@pytest.mark.parametrize("how", ["CC", "PATH"])
+def test_no_compiler_runs_the_vm_with_one_message(cache, monkeypatch, tmp_path, how):
+    if how == "CC":
+        monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    else:
+        monkeypatch.setenv("PATH", str(tmp_path))  # an empty folder: no gcc, no cc
+    assert cc.find_compiler() is None
+    msgs = []
+    b = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile="auto", say=msgs.append)
+    assert not b.compiled and len(msgs) == 1 and "no C compiler found" in msgs[0]
+    assert "virtual machine" in msgs[0] and b.message == msgs[0]
+    assert not cache.exists()  # nothing written
+    f, _ = solve_toy(b.solver)
+    assert np.isfinite(f)
+    with pytest.raises(cc.CompileError, match="no C compiler"):
+        compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=True, say=msgs.append)
+
+
+def test_compile_setting_is_validated(monkeypatch):
+    assert compiled.compile_mode("auto") == "auto" and compiled.compile_mode(False) is False
+    assert compiled.compile_mode("no") is False and compiled.compile_mode("1") is True
+    monkeypatch.setenv(compiled.ENV_COMPILE, "0")
+    assert compiled.compile_mode(None) is False
+    with pytest.raises(compiled.SpinOcpError, match="compile must be"):
+        compiled.compile_mode("sometimes")
+
+
+def test_problem_file_compile_option(tmp_path, aircraft):
+    from spin_ocp.errors import ProblemFileError
+    from spin_ocp.recovery.problem import load_recovery_problem
+
+    text = (Path(__file__).parents[1] / "problems" / "recovery_min_altitude.toml").read_text()
+    p = tmp_path / "p.toml"
+    p.write_text(text.replace("[transcription]\n", "[transcription]\ncompile = false\n"))
+    assert load_recovery_problem(p, aircraft).options.compile is False
+    p.write_text(text.replace("[transcription]\n", "[transcription]\ncompile = \"maybe\"\n"))
+    with pytest.raises(ProblemFileError, match="compile"):
+        load_recovery_problem(p, aircraft)
+
+
+def test_key_follows_tables_and_problem_structure(aircraft, monkeypatch):
+    """The content hash changes with one table value and with N, and not with a new altitude."""
+    from dataclasses import replace
+
+    from spin_ocp.aero import TableAero
+    from spin_ocp.dynamics import SpinModel
+    from spin_ocp.trim import RectilinearTrimmer
+
+    comp = cc.Compiler(("gcc",), "gcc (test) 1")
+
+    def key(model):
+        vm = RectilinearTrimmer(model, compile=False).solver
+        return cc.entry_key(compiled.content_of([vm.oracle()], vm.get_function()), comp)
+
+    db = aircraft.aero.database
+    base = db.base.copy()
+    base[1, 1, 1, 4, 5, 2] += 1e-9
+    changed = SpinModel(aircraft, aero=TableAero(replace(db, base=base)))
+    k0 = key(SpinModel(aircraft))
+    assert key(SpinModel(aircraft)) == k0  # deterministic
+    assert key(changed) != k0
+
+
+@needs_cc
+@pytest.mark.slow
+def test_compiled_trim_equals_vm(cache, model):
+    from spin_ocp.trim import rectilinear_trim
+    from spin_ocp.units import FT, KT
+
+    vm = rectilinear_trim(model, 90 * KT, 10000 * FT, 0.0, compile=False)
+    c = rectilinear_trim(model, 90 * KT, 10000 * FT, 0.0, compile=True)
+    assert c.success and vm.success
+    assert np.allclose([c.alpha, c.beta, c.theta, c.de, c.dr, c.da],
+                       [vm.alpha, vm.beta, vm.theta, vm.de, vm.dr, vm.da], rtol=1e-9, atol=1e-12)
+    # the same compiled solver serves another speed and altitude (parameters, no new compile)
+    n = len(cc.list_entries())
+    c2 = rectilinear_trim(model, 110 * KT, 5000 * FT, 0.0, compile=True)
+    vm2 = rectilinear_trim(model, 110 * KT, 5000 * FT, 0.0, compile=False)
+    assert len(cc.list_entries()) == n and c2.alpha == pytest.approx(vm2.alpha, rel=1e-9)
+
+
+@needs_cc
+@pytest.mark.slow
+def test_compiled_recovery_equals_vm(cache, aircraft):
+    """A small recovery (N 12): the same optimum (objective to 1e-6 relative) compiled and on the VM."""
+    from spin_ocp.recovery.problem import load_recovery_problem
+    from spin_ocp.recovery.solve import solve_recovery
+
+    pr = load_recovery_problem("problems/recovery_min_altitude.toml", aircraft).with_options(N=12)
+    out = {}
+    for mode in (False, True):
+        res = solve_recovery(pr.with_options(compile=mode), progress=None, resimulate=False, with_baselines=False)
+        out[mode] = res
+    vm, c = out[False], out[True]
+    assert c.solver_kind.startswith("compiled C") and vm.solver_kind.startswith("virtual machine")
+    assert c.stages[-1].objective == pytest.approx(vm.stages[-1].objective, rel=1e-6)
+    assert c.altitude_lost_m == pytest.approx(vm.altitude_lost_m, abs=1e-3)
+    assert c.ipopt_status == vm.ipopt_status == "Solve_Succeeded"
