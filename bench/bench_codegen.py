@@ -185,6 +185,87 @@ def bench_tables(aircraft, out, n_it):
     return res
 
 
+# --- arithmetic count of one RK4 step -------------------------------------------------------------
+
+_FREE_OPS = ("OP_INPUT", "OP_OUTPUT", "OP_CONST", "OP_PARAMETER", "OP_GETNONZEROS", "OP_SETNONZEROS",
+             "OP_VERTCAT", "OP_HORZCAT", "OP_RESHAPE", "OP_TRANSPOSE", "OP_SUBREF", "OP_SUBASSIGN",
+             "OP_GETNONZEROS_PARAM", "OP_ADDNONZEROS", "OP_SPLIT", "OP_HORZSPLIT", "OP_VERTSPLIT",
+             "OP_DIAGCAT", "OP_DIAGSPLIT", "OP_PROJECT", "OP_ASSIGN", "OP_DENSIFY", "OP_SPARSIFY")
+
+
+def bspline_flops(degrees, m):
+    """Arithmetic of one tensor B-spline evaluation: de Boor basis per axis, 3 (k+1)^2 each, plus
+    the contraction of prod(k+1) coefficients for each of m outputs (a multiply-add, 2 flops)
+    and the prod(k+1) basis products."""
+    n = int(np.prod([k + 1 for k in degrees]))
+    return sum(3 * (k + 1) ** 2 for k in degrees) + n * (2 * m + 1)
+
+
+def function_flops(fun, degrees_of):
+    """Floating-point operations of one call of CasADi Function ``fun``, by walking its MX
+    instructions (calls recursed into): element-wise ops count one per nonzero (a sine or a
+    division counts 1), ``mtimes`` 2 per multiply-add, a 3x3 ``solve`` 45, a ``dot`` 2n, a B-spline
+    :func:`bspline_flops` with the degrees ``degrees_of(n_inputs, n_outputs)`` gives."""
+    import casadi as ca
+
+    names = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
+    total = 0
+    for k in range(fun.n_instructions()):
+        op = names.get(fun.instruction_id(k), "?")
+        if op in _FREE_OPS:
+            continue
+        mx = fun.instruction_MX(k)
+        if op == "OP_CALL":
+            total += function_flops(mx.which_function(), degrees_of)
+        elif op == "OP_BSPLINE":
+            total += bspline_flops(degrees_of(mx.dep(0).nnz(), mx.nnz()), mx.nnz())
+        elif op == "OP_MTIMES":
+            a, b = mx.dep(1), mx.dep(2)
+            total += 2 * a.size1() * a.size2() * b.size2()
+        elif op == "OP_SOLVE":
+            total += 45
+        elif op == "OP_DOT":
+            total += 2 * mx.dep(0).nnz()
+        else:
+            total += mx.nnz()
+    return total
+
+
+def rk4_step_flops(model):
+    """Estimated flops of one ``spin_rk4`` step of ``model``: 4 f calls plus the RK4 combination."""
+    import casadi as ca
+
+    aero = model.aero
+    tabs = [aero.base, aero.base_xz, aero.aileron, aero.aileron_xz, aero.damping_table]
+    by_shape = {}
+    for t in tabs:
+        n_last = len(t.last_axis_knots) - t.degrees[-1] - 1
+        by_shape[(len(t.axes), len(t.outputs))] = t.degrees
+        by_shape[(len(t.axes) - 1, n_last * len(t.outputs))] = t.degrees[:-1]
+        by_shape[(1, len(t.outputs))] = t.degrees[-1:]
+
+    def degrees_of(n_in, m):
+        return by_shape.get((n_in, m), (3,) * n_in)
+
+    x, u, dt = ca.MX.sym("x", 13), ca.MX.sym("u", 4), ca.MX.sym("dt")
+    f_flops = function_flops(model.f, degrees_of)
+    return {"f_flops": f_flops, "rk4_flops": 4 * f_flops + 13 * 10, "note": "estimate from the MX instructions; "
+            "B-splines by the de Boor formula (see bench_codegen.bspline_flops)"}
+
+
+def scalar_peak_flops():
+    """Scalar double-precision peak of one core: clock x 2 FMA ports x 2 flops (x86-64 with FMA)."""
+    mhz = None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("cpu MHz"):
+                mhz = float(line.split(":")[1])
+                break
+    except OSError:
+        pass
+    return (mhz or 2600.0) * 1e6 * 4, mhz
+
+
 def prepare(aircraft_name="wamira_like", out=None):
     """Generate and build the C model in ``out`` (a temporary folder if None).
 
@@ -280,6 +361,16 @@ def main(argv=None):
     print("one evaluation in C (ns): " + ", ".join(f"{k} {v:.0f}" for k, v in tabs.items()))
     print(f"tables per RK4 step (4 f, {n_it} alpha-dot iterations per f): {table_ns_per_step / 1e3:.1f} us "
           f"({100 * ratios['tables_share_of_c_step']:.0f}% of the C step)")
+    fl = rk4_step_flops(SpinModel(aircraft))
+    peak, mhz = scalar_peak_flops()
+    res["arithmetic"] = {**fl, "scalar_peak_flops_per_s": peak, "cpu_mhz": mhz,
+                         "achieved_flops_per_s": fl["rk4_flops"] / (c_step * 1e-9),
+                         "fraction_of_scalar_peak": fl["rk4_flops"] / (c_step * 1e-9) / peak}
+    print(f"arithmetic: about {fl['rk4_flops']:,} flops per RK4 step ({fl['f_flops']:,} per f); "
+          f"{res['arithmetic']['achieved_flops_per_s'] / 1e9:.2f} GFLOP/s = "
+          f"{100 * res['arithmetic']['fraction_of_scalar_peak']:.1f}% of the scalar peak "
+          f"({peak / 1e9:.1f} GFLOP/s: {mhz or 2600:.0f} MHz x 2 FMA x 2); the step cannot be faster than "
+          f"{fl['rk4_flops'] / peak * 1e6:.2f} us")
     print(f"load average during the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     path = HERE / "results" / "codegen.json"
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -19,8 +19,14 @@ from machine import machine_info
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def measure(Ns=(40, 100), runs=3, limited_memory=False, verbose=True):
-    """Median Ipopt solve time of the shipped recovery problem for each N (rows, see main)."""
+def measure(Ns=(40, 100), runs=3, limited_memory=False, verbose=True, modes=(False,), resimulate_last=False):
+    """Median Ipopt solve time of the shipped recovery problem for each N and compile mode (rows).
+
+    ``modes``: compile settings (False = CasADi's virtual machine, True = compiled C from the
+    cache of $SPIN_OCP_CACHE). A compiled row's first run pays the compile when the cache is cold
+    (recorded in the cache entry and in ``solver``; the solve time never includes it). ``resimulate_last`` re-simulates
+    the last run of each row (adaptive CVODES on the full model) and records whether it is trusted.
+    """
     from spin_ocp.dynamics import SpinModel
     from spin_ocp.recovery import load_recovery_problem
     from spin_ocp.recovery.solve import solve_recovery
@@ -29,25 +35,34 @@ def measure(Ns=(40, 100), runs=3, limited_memory=False, verbose=True):
     model = SpinModel(base.aircraft)
     rows = []
     Ns = list(Ns)
-    configs = [(n, "exact") for n in Ns] + ([(Ns[0], "limited-memory")] if limited_memory else [])
-    for N, hess in configs:
+    configs = [(n, "exact", m) for n in Ns for m in modes] + \
+        ([(Ns[0], "limited-memory", False)] if limited_memory else [])
+    for N, hess, mode in configs:
         n_runs = runs if hess == "exact" else 1
-        times, walls, iters, lost = [], [], [], []
-        for _ in range(n_runs):
-            pr = base.with_options(N=N, hessian=hess, max_iter=3000)
+        times, walls, iters, lost, kinds, objs = [], [], [], [], [], []
+        trusted, mismatch = None, {}
+        for k in range(n_runs):
+            pr = base.with_options(N=N, hessian=hess, max_iter=3000, compile=mode)
+            resim = resimulate_last and k == n_runs - 1
             t0 = time.perf_counter()
-            res = solve_recovery(pr, model=model, progress=None, resimulate=False, with_baselines=False)
+            res = solve_recovery(pr, model=model, progress=None, resimulate=resim, with_baselines=False)
             wall = time.perf_counter() - t0
+            kinds.append(res.solver_kind)
+            objs.append(res.stages[-1].objective)
+            if resim:
+                trusted, mismatch = res.trusted, res.mismatch
             times.append(res.solve_time_s)
             walls.append(wall)
             iters.append(res.iterations)
             lost.append(res.altitude_lost_m)
             if verbose:
-                print(f"N={N} {hess}: {res.iterations} iterations, Ipopt {res.solve_time_s:.2f} s "
+                print(f"N={N} {hess} {res.solver_kind}: {res.iterations} iterations, Ipopt {res.solve_time_s:.2f} s "
                       f"(wall incl. spin trim, guess, NLP build {wall:.2f} s), altitude lost "
                       f"{res.altitude_lost_m:.1f} m", flush=True)
         med = statistics.median(times)
-        rows.append({"N": N, "hessian": hess, "runs": n_runs, "median_solve_time_s": med,
+        rows.append({"N": N, "hessian": hess, "compile": mode, "solver": kinds, "objective": objs,
+                     "trusted": trusted, "resimulation_mismatch": mismatch,
+                     "runs": n_runs, "median_solve_time_s": med,
                      "solve_times_s": times, "median_wall_time_s": statistics.median(walls), "wall_times_s": walls,
                      "iterations": iters,
                      "median_time_per_iteration_s": statistics.median(t / max(i, 1) for t, i in zip(times, iters)),

@@ -43,15 +43,17 @@ def starts(n, b, seed=7):
     return out
 
 
-def measure(n_starts=50, seed=7):
-    """Ipopt exact vs scipy least_squares FD from the same ``n_starts`` random starts.
+def measure(n_starts=50, seed=7, compiled=True):
+    """Ipopt exact (virtual machine, and compiled C when ``compiled``) vs scipy least_squares FD
+    from the same ``n_starts`` random starts.
 
     Returns ``(summary, ratio, rows)``: per solver median time, median time of the successful
     solves, success rate and n; ratio = median scipy time / median Ipopt time; rows per start.
     """
     ac = load_aircraft("wamira_like")
     model = SpinModel(ac)
-    tr = SpinTrimmer(model)
+    tr = SpinTrimmer(model, compile=False)
+    trc = SpinTrimmer(model, compile=True) if compiled else None  # compiles once into $SPIN_OCP_CACHE
     u = np.array([math.radians(-25), math.radians(-25), 0.0, 0.0])
     h = ft2m(10000.0)
     lo, hi = tr.bounds(1.0)
@@ -64,10 +66,16 @@ def measure(n_starts=50, seed=7):
     tr.solve(u, h, S[0])  # warm-up (JIT-free, but first-call allocations)
     fun(S[0])
     rows = {"ipopt_exact": [], "scipy_least_squares_fd": []}
+    if trc is not None:
+        rows["ipopt_exact_compiled"] = []
+        trc.solve(u, h, S[0])
     for z0 in S:
-        z, r, it, dt, status, inside = tr.solve(u, h, z0)
-        rows["ipopt_exact"].append({"time_s": dt, "ok": bool(r <= RESIDUAL_TOL and inside), "residual": r,
-                                    "iterations": it, "alpha_deg": math.degrees(z[1])})
+        for name, t in (("ipopt_exact", tr), ("ipopt_exact_compiled", trc)):
+            if t is None:
+                continue
+            z, r, it, dt, status, inside = t.solve(u, h, z0)
+            rows[name].append({"time_s": dt, "ok": bool(r <= RESIDUAL_TOL and inside), "residual": r,
+                               "iterations": it, "alpha_deg": math.degrees(z[1])})
         t0 = time.perf_counter()
         sol = least_squares(fun, np.clip(z0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), jac="2-point",
                             xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)

@@ -10,8 +10,15 @@ Rows (see bench/README.md):
    pre-stall and main simulation; the aircraft tables loaded once before), the bare main
    ``simulate`` call (CVODES), 7000 C / VM RK4 steps, and JSBSim flying 70 s;
 3. steady-spin trim: Ipopt exact derivatives vs scipy least_squares finite differences;
-4. recovery OCP: Ipopt solve time at N = 40 (and N = 100 unless --quick);
-5. continuation: equilibria per second along the delta_r branch from the flat spin.
+4. recovery OCP: Ipopt solve time at N = 40 (and N = 100 unless --quick), on CasADi's virtual
+   machine and from compiled, cached C (spin_ocp.compiled; first compile timed apart), with the
+   rockit peer (the same OCP in rockit's MultipleShooting + Ipopt) and the CLI wall time of
+   ``spin-ocp recover`` with a cold and a warm cache;
+5. continuation: equilibria per second along the delta_r branch from the flat spin;
+6. the README's 16-cell spin-mode atlas on 2 worker processes.
+
+The compiled-code cache is a fresh temporary folder (SPIN_OCP_CACHE) for the run, so the first
+compile is measured cold; --cache DIR keeps one.
 
 Writes bench/results/all.json (medians, ratios, repeats, machine). Never part of pytest.
 Default run about 4-6 minutes on 2 CPUs (about 35 s of it compiling the C model); --quick
@@ -34,6 +41,7 @@ sys.path.insert(0, str(HERE))
 import bench_codegen  # noqa: E402
 import bench_jsbsim_anchor  # noqa: E402
 import bench_recovery  # noqa: E402
+import bench_rockit  # noqa: E402
 import bench_spin_trim  # noqa: E402
 from machine import machine_info  # noqa: E402
 
@@ -105,6 +113,53 @@ def bench_continuation(repeats):
             "dr_end_deg": float(np.degrees(br.mu[-1])), "stop_reason": reason, "find_spin_modes_s": t_modes}
 
 
+# --- 4: the CLI, cold and warm cache, and the compile -------------------------------------------
+
+def bench_cli_recover(out_root):
+    """Wall time of ``spin-ocp recover problems/recovery_min_altitude.toml`` (a new process each):
+    cold compiled cache (the run compiles), warm cache, and --no-compile. Seconds."""
+    import subprocess
+
+    from spin_ocp.compile_cache import clear
+
+    problem = str(ROOT / "problems" / "recovery_min_altitude.toml")
+    out = {}
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("SPIN_OCP_COMPILE", None)
+    clear()
+    for label, extra in (("cold_cache_s", []), ("warm_cache_s", []), ("no_compile_s", ["--no-compile"])):
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "spin_ocp", "recover", problem, "--out",
+                            str(Path(out_root) / label), "--force"] + extra, env=env, capture_output=True, text=True)
+        out[label] = time.perf_counter() - t0
+        if r.returncode != 0:
+            raise RuntimeError(f"spin-ocp recover failed ({label}): {r.stderr[-2000:]}")
+        out[label.replace("_s", "_summary")] = r.stdout.strip().splitlines()[-2] if r.stdout.strip() else ""
+    return out
+
+
+def compile_record(name):
+    """The newest cache entry of ``name`` (its compile time, CPU, sizes), or {}."""
+    from spin_ocp.compile_cache import list_entries
+
+    es = [e for e in list_entries() if e.get("name") == name]
+    return es[0] if es else {}
+
+
+# --- 6: atlas -------------------------------------------------------------------------------------
+
+def bench_atlas(workers=2):
+    """Wall time of the README's 16-cell atlas (de -25 -12.5 0 23 x dr -25 -20 -15 0, 10 000 ft)."""
+    from spin_ocp.spin.atlas import spin_atlas
+    from spin_ocp.units import ft2m
+
+    t0 = time.perf_counter()
+    at = spin_atlas("wamira_like", [-25, -12.5, 0, 23], [-25, -20, -15, 0], 0.0, ft2m(10000.0),
+                    workers=workers, progress=None)
+    return {"wall_s": time.perf_counter() - t0, "cells": len(at.cells), "workers": workers,
+            "modes": sum(len(c["modes"]) for c in at.cells)}
+
+
 # --- table ----------------------------------------------------------------------------------------
 
 def fmt_t(s):
@@ -121,8 +176,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, recovery at N = 40 only (~2 min)")
     ap.add_argument("--out", default=str(HERE / "results" / "all.json"))
+    ap.add_argument("--cache", default=None, help="compiled-code cache folder (default: a fresh temporary one)")
+    ap.add_argument("--no-rockit", action="store_true", help="skip the rockit peer (minutes at N = 100)")
+    ap.add_argument("--no-cli", action="store_true", help="skip the CLI cold/warm wall times")
     args = ap.parse_args(argv)
     q = args.quick
+    import tempfile
+
+    scratch = tempfile.TemporaryDirectory(prefix="spin_ocp_bench_")
+    os.environ["SPIN_OCP_CACHE"] = args.cache or str(Path(scratch.name) / "cache")
+    os.environ.pop("SPIN_OCP_COMPILE", None)
     R = {"steps": 5 if q else 7, "jsbsim": 3 if q else 7, "manoeuvre": 3 if q else 5, "trim_starts": 20 if q else 50,
          "recovery_runs": {40: 1} if q else {40: 3, 100: 2}, "continuation": 3 if q else 5}
     machine = machine_info()
@@ -143,11 +206,28 @@ def main(argv=None):
     man = bench_manoeuvre(R["manoeuvre"])
     log("[3] spin trim ...")
     trim_summary, trim_ratio, _ = bench_spin_trim.measure(R["trim_starts"])
-    log("[4] recovery OCP ...")
+    log("[4] recovery OCP (virtual machine and compiled C) ...")
     rec = [row for n, runs in R["recovery_runs"].items()
-           for row in bench_recovery.measure([n], runs, verbose=False)]
+           for row in bench_recovery.measure([n], runs, verbose=True, modes=(False, True),
+                                             resimulate_last=True)]
+    rec_compile = compile_record("spin_recovery")
+    N_big = max(R["recovery_runs"])
+    peer = None
+    if not args.no_rockit:
+        log(f"    rockit peer, N = {N_big} ...")
+        from spin_ocp.recovery import load_recovery_problem
+
+        peer = bench_rockit.solve_rockit(load_recovery_problem(ROOT / "problems" / "recovery_min_altitude.toml")
+                                         .with_options(N=N_big))
+        log(f"    rockit: {peer}")
+    cli = None
+    if not args.no_cli and not q:
+        log("    CLI spin-ocp recover: cold cache, warm cache, --no-compile ...")
+        cli = bench_cli_recover(Path(scratch.name) / "cli")
     log("[5] continuation ...")
     cont = bench_continuation(R["continuation"])
+    log("[6] atlas, 16 cells on 2 workers ...")
+    atlas = bench_atlas(2)
     machine["load_average_after"] = list(os.getloadavg())
     total = time.perf_counter() - wall0
 
@@ -175,18 +255,42 @@ def main(argv=None):
         ("3", f"spin trim scipy least_squares FD (success {sp['success_rate']:.0%})", sp["median_time_s"], "t",
          sp["n"], trim_ratio, "/ Ipopt trim"),
     ]
-    rec40 = rec[0]["median_solve_time_s"]
+    if "ipopt_exact_compiled" in trim_summary:
+        ic = trim_summary["ipopt_exact_compiled"]
+        rows.append(("3", f"spin trim Ipopt exact, compiled C (success {ic['success_rate']:.0%})", ic["median_time_s"],
+                     "t", ic["n"], ic["median_time_s"] / ip["median_time_s"], "/ Ipopt trim"))
+        rows.append(("3", "  scipy FD / compiled Ipopt trim", sp["median_time_s"] / ic["median_time_s"], "x",
+                     ic["n"], sp["median_time_s"] / ic["median_time_s"], "target >= 5"))
+    vm_rows = {r["N"]: r for r in rec if r["compile"] is False}
     for r in rec:
-        rows.append(("4", f"recovery OCP N={r['N']} Ipopt ({statistics.median(r['iterations']):.0f} it)",
-                     r["median_solve_time_s"], "t", r["runs"], r["median_solve_time_s"] / rec40, "/ N=40"))
+        ref = vm_rows[r["N"]]["median_solve_time_s"]
+        kind = "compiled C" if r["compile"] else "virtual machine"
+        rows.append(("4", f"recovery N={r['N']} {kind} ({statistics.median(r['iterations']):.0f} it, "
+                          f"{statistics.median(r['altitude_lost_m']):.1f} m, trusted {r['trusted']})",
+                     r["median_solve_time_s"], "t", r["runs"], r["median_solve_time_s"] / ref, f"/ VM N={r['N']}"))
+    if rec_compile:
+        rows.append(("4", f"  first compile of the recovery NLP ({rec_compile['c_bytes'] / 1e6:.0f} MB C, "
+                          f"{' '.join(rec_compile['flags'])}, {rec_compile['compile_cpu_s']:.0f} s CPU)",
+                     rec_compile["compile_time_s"], "t", 1, rec_compile["compile_time_s"] / 60.0, "/ 60 s target"))
+    if peer is not None:
+        ref = vm_rows[N_big]["median_solve_time_s"]
+        rows.append(("4", f"rockit peer N={peer['N']} ({peer['iterations']} it, {peer['status'][:18]}, "
+                          f"{peer['altitude_lost_m']:.1f} m)", peer["solve_time_s"], "t", 1,
+                     peer["solve_time_s"] / ref, f"/ VM N={N_big}"))
+    if cli is not None:
+        for k in ("cold_cache_s", "warm_cache_s", "no_compile_s"):
+            rows.append(("4", f"CLI spin-ocp recover (N=100), {k[:-2].replace('_', ' ')}", cli[k], "t", 1,
+                         cli[k] / cli["no_compile_s"], "/ --no-compile"))
     per_pt = cont["wall_s"] / cont["points"]
     rows.append(("5", f"continuation dr branch ({cont['points']} pts), points/s", cont["points_per_s"], "rate",
                  cont["repeats"], per_pt / ip["median_time_s"], "s/pt / Ipopt trim"))
+    rows.append(("6", f"atlas {atlas['cells']} cells, {atlas['workers']} workers ({atlas['modes']} modes)",
+                 atlas["wall_s"], "t", 1, atlas["wall_s"] / 10.0, "/ 10 s target"))
 
     lines = [f"{'#':2s} {'benchmark':50s} {'median':>11s} {'reps':>5s} {'ratio':>9s}  ratio of",
              "-" * 100]
     for sec, what, value, kind, n, ratio, meaning in rows:
-        v = f"{value:.1f} /s" if kind == "rate" else fmt_t(value)
+        v = f"{value:.1f} /s" if kind == "rate" else (f"{value:.2f} x" if kind == "x" else fmt_t(value))
         lines.append(f"{sec:2s} {what:50s} {v:>11s} {n:>5d} {ratio:>9.3g}  {meaning}")
     lines.append("-" * 100)
     lines.append(f"{machine['cpu_model']}, {machine['cpu_count']} CPUs, {machine['platform']}; Python "
@@ -210,8 +314,13 @@ def main(argv=None):
                           "c_rk4_7000": st["c_70_s"], "casadi_vm_mapaccum7000": st["vm_70_s"],
                           "jsbsim_c172x": jc["flight"], "jsbsim_spin_linear": jl["flight"]},
             "spin_trim_s": {"ipopt_exact": ip["median_time_s"], "scipy_least_squares_fd": sp["median_time_s"]},
-            "recovery_solve_s": {str(r["N"]): r["median_solve_time_s"] for r in rec},
+            "recovery_solve_s": {f"{r['N']}_{'compiled' if r['compile'] else 'vm'}": r["median_solve_time_s"]
+                                 for r in rec},
+            "recovery_first_compile_s": rec_compile.get("compile_time_s"),
+            "rockit_solve_s": peer["solve_time_s"] if peer else None,
+            "cli_recover_s": cli,
             "continuation_points_per_s": cont["points_per_s"],
+            "atlas_16_cells_2_workers_s": atlas["wall_s"],
         },
         "ratios": {
             "vm_over_c_step": vm / c, "jsbsim_c172x_over_c_step": jc["step"] / c,
@@ -222,18 +331,23 @@ def main(argv=None):
             "simulate_over_jsbsim_spin_linear_70s": man["simulate_s"] / jl["flight"],
             "c_rk4_70s_over_jsbsim_c172x_70s": st["c_70_s"] / ref70,
             "scipy_fd_over_ipopt_trim": trim_ratio,
-            **({"recovery_N100_over_N40": rec[1]["median_solve_time_s"] / rec40} if len(rec) > 1 else {}),
+            **{f"recovery_N{n}_vm_over_compiled": vm_rows[n]["median_solve_time_s"] / r["median_solve_time_s"]
+               for r in rec if r["compile"] for n in [r["N"]]},
+            **({"rockit_over_compiled_recovery": peer["solve_time_s"] / next(
+                r["median_solve_time_s"] for r in rec if r["compile"] and r["N"] == N_big)} if peer else {}),
             "continuation_time_per_point_over_ipopt_trim": per_pt / ip["median_time_s"],
         },
         "details": {"codegen": {k: ctx[k] for k in ("c_file_bytes", "generate_s", "make_O3_s")},
                     "jsbsim": js, "manoeuvre": man, "spin_trim": trim_summary, "recovery": rec,
-                    "continuation": cont},
+                    "recovery_compile": rec_compile, "rockit": peer, "cli_recover": cli,
+                    "continuation": cont, "atlas": atlas},
         "table": table,
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, data)
     print(f"wrote {out}")
+    scratch.cleanup()
     return 0
 
 

@@ -45,6 +45,7 @@ from pathlib import Path
 from .errors import SpinOcpError
 
 ENV_CACHE = "SPIN_OCP_CACHE"
+ENV_FLAGS = "SPIN_OCP_CFLAGS"  #: optimisation flags of the code units, e.g. "-O2" (default -O1)
 LIBRARY = "code.so"
 META = "meta.json"
 FORMAT = 1  #: version of the entry layout; part of the key
@@ -72,6 +73,15 @@ def cache_dir() -> Path:
     xdg = os.environ.get("XDG_CACHE_HOME")
     base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
     return base / "spin_ocp"
+
+
+def default_flags() -> tuple:
+    """Flags of the code units: $SPIN_OCP_CFLAGS split on spaces, else :data:`DEFAULT_FLAGS`.
+
+    -O1 is the measured compromise for the recovery NLP: -O0 code ran its Hessian slower than the
+    virtual machine, -O1 several times faster, -O2 compiled longer for little more."""
+    env = os.environ.get(ENV_FLAGS, "").strip()
+    return tuple(shlex.split(env)) if env else DEFAULT_FLAGS
 
 
 def find_compiler() -> Compiler | None:
@@ -102,9 +112,10 @@ def _casadi_version():
     return casadi.__version__
 
 
-def entry_key(content: str, compiler: Compiler, flags=DEFAULT_FLAGS) -> str:
+def entry_key(content: str, compiler: Compiler, flags=None) -> str:
     """sha256 of ``content`` (what the C is generated from), compiler identity, flags, casadi
     version, platform and entry format."""
+    flags = default_flags() if flags is None else tuple(flags)
     h = hashlib.sha256()
     for part in (f"format {FORMAT}", " ".join(compiler.command), compiler.version, " ".join(flags),
                  " ".join(DATA_FLAGS), _casadi_version(), platform_tag()):
@@ -305,8 +316,9 @@ def _children_cpu():
     return ru.ru_utime + ru.ru_stime
 
 
-def build(key: str, c_text: str, compiler: Compiler, name: str, flags=DEFAULT_FLAGS, say=None) -> Path:
+def build(key: str, c_text: str, compiler: Compiler, name: str, flags=None, say=None) -> Path:
     """Compile ``c_text`` into entry ``key`` (atomically); returns the library path."""
+    flags = default_flags() if flags is None else tuple(flags)
     root = cache_dir()
     root.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=root))

@@ -22,7 +22,8 @@ happened (compiled or not, cache hit, compile time, message).
 * ``False`` -- the VM (``--no-compile`` on the command line, ``compile = false`` in a problem file).
 
 The default can be set per process by the environment variable ``SPIN_OCP_COMPILE``
-(``auto``, ``1``/``yes``, ``0``/``no``); an explicit argument wins over it.
+(``auto``, ``1``/``yes``, ``0``/``no``); an explicit argument wins over it. ``flags`` (default
+``$SPIN_OCP_CFLAGS`` or ``-O1``) are the optimisation flags of the code; the tables compile at -O0.
 
 Compiling prints progress (the C size, the compiler, a heartbeat every 15 s, the compile time)
 through ``say``; the solve starts once the library is loaded. Only the first run of a given
@@ -148,7 +149,7 @@ def _library(name, functions, mode, flags, say):
     return lib, dict(cache_hit=hit, key=key, compile_time_s=t_comp, codegen_time_s=t_gen, message="")
 
 
-def build_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=cc.DEFAULT_FLAGS,
+def build_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=None,
                  auto_compiles=True) -> Build:
     """An Ipopt nlpsol of ``nlp`` (dict x, p, f, g of CasADi expressions) with options ``opts``,
     compiled from cached C when ``compile`` allows; see the module notes. Returns a :class:`Build`."""
@@ -166,13 +167,13 @@ def build_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=cc.DEFAU
     return Build(solver, True, library=str(lib), **info)
 
 
-def make_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=cc.DEFAULT_FLAGS,
+def make_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=None,
                 auto_compiles=True) -> ca.Function:
     """The solver of :func:`build_nlpsol` alone (a CasADi nlpsol Function)."""
     return build_nlpsol(name, nlp, opts, compile, say, flags, auto_compiles).solver
 
 
-def build_function(fun: ca.Function, compile=None, say=_stderr, flags=cc.DEFAULT_FLAGS) -> Build:
+def build_function(fun: ca.Function, compile=None, say=_stderr, flags=None) -> Build:
     """``fun`` as compiled C loaded through ``casadi.external`` (same name, inputs, outputs),
     from the cache when present; ``fun`` itself when the VM runs. Returns a :class:`Build`."""
     mode = compile_mode(compile, f"function {fun.name()}")

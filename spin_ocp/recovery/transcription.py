@@ -9,7 +9,10 @@ held constant on interval k (so the controls are piecewise linear and the rate l
 bounds on R_k), T the free final time (h = T/N), z the lowest altitude (epigraph of the
 min-altitude-loss objective: h_k >= z at every node), s >= 0 five slacks of the terminal
 conditions (alpha, |p|, |q|, |r|, gamma), used by the soft homotopy stage and fixed to 0 in the
-hard one.
+hard one. The solver's parameters are p = (rho, h0): the slack penalty weight and the initial
+altitude (:meth:`MultipleShootingNLP.parameters`), so one compiled solver serves both stages and
+spins at any altitude; the solver runs from compiled, cached C when the problem's ``compile``
+option allows (:mod:`spin_ocp.compiled`).
 
 Each interval is integrated by one CasADi Function (explicit RK4 with M substeps, controls
 linear inside, or CVODES) mapped over the N intervals with ``Function.map`` (one NLP graph,
