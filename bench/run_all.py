@@ -81,8 +81,9 @@ def bench_manoeuvre(repeats):
 
 # --- 5: continuation ------------------------------------------------------------------------------
 
-def bench_continuation(repeats):
-    """Points per second of continue_spin in dr from the flat spin (de = dr = -25 deg) to dr = 0."""
+def bench_continuation(repeats, compile=False):
+    """Points per second of continue_spin in dr from the flat spin (de = dr = -25 deg) to dr = 0;
+    ``compile``: the spin trim's solver, residual and Jacobian from compiled C (spin_ocp.compiled)."""
     import numpy as np
 
     from spin_ocp import load_aircraft
@@ -94,7 +95,7 @@ def bench_continuation(repeats):
     model = SpinModel(load_aircraft("wamira_like"))
     u = np.radians([-25.0, -25.0, 0.0, 0.0])
     h = ft2m(10000.0)
-    finder = ModeFinder(model)
+    finder = ModeFinder(model, compile=compile)
     t0 = time.perf_counter()
     modes = find_spin_modes(model, u, h, finder=finder)
     t_modes = time.perf_counter() - t0
@@ -226,6 +227,7 @@ def main(argv=None):
         cli = bench_cli_recover(Path(scratch.name) / "cli")
     log("[5] continuation ...")
     cont = bench_continuation(R["continuation"])
+    cont_c = bench_continuation(R["continuation"], compile=True)
     log("[6] atlas, 16 cells on 2 workers ...")
     atlas = bench_atlas(2)
     machine["load_average_after"] = list(os.getloadavg())
@@ -284,6 +286,8 @@ def main(argv=None):
     per_pt = cont["wall_s"] / cont["points"]
     rows.append(("5", f"continuation dr branch ({cont['points']} pts), points/s", cont["points_per_s"], "rate",
                  cont["repeats"], per_pt / ip["median_time_s"], "s/pt / Ipopt trim"))
+    rows.append(("5", f"continuation, compiled C ({cont_c['points']} pts), points/s", cont_c["points_per_s"], "rate",
+                 cont_c["repeats"], cont_c["points_per_s"] / cont["points_per_s"], "x VM continuation"))
     rows.append(("6", f"atlas {atlas['cells']} cells, {atlas['workers']} workers ({atlas['modes']} modes)",
                  atlas["wall_s"], "t", 1, atlas["wall_s"] / 10.0, "/ 10 s target"))
 
@@ -320,6 +324,7 @@ def main(argv=None):
             "rockit_solve_s": peer["solve_time_s"] if peer else None,
             "cli_recover_s": cli,
             "continuation_points_per_s": cont["points_per_s"],
+            "continuation_compiled_points_per_s": cont_c["points_per_s"],
             "atlas_16_cells_2_workers_s": atlas["wall_s"],
         },
         "ratios": {
@@ -340,7 +345,7 @@ def main(argv=None):
         "details": {"codegen": {k: ctx[k] for k in ("c_file_bytes", "generate_s", "make_O3_s")},
                     "jsbsim": js, "manoeuvre": man, "spin_trim": trim_summary, "recovery": rec,
                     "recovery_compile": rec_compile, "rockit": peer, "cli_recover": cli,
-                    "continuation": cont, "atlas": atlas},
+                    "continuation": cont, "continuation_compiled": cont_c, "atlas": atlas},
         "table": table,
     }
     out = Path(args.out)

@@ -66,6 +66,7 @@ class Build:
     compile_time_s: float  #: time spent compiling in this call (0 on a hit or on the VM)
     codegen_time_s: float  #: time spent hashing the graph and (on a miss) generating the C text
     message: str  #: why the VM runs, or '' when compiled
+    functions: dict = None  #: name -> Function of the ``extra`` functions (compiled externals or the originals)
 
 
 def compile_mode(value=None, where="compile") -> str | bool:
@@ -150,21 +151,29 @@ def _library(name, functions, mode, flags, say):
 
 
 def build_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=None,
-                 auto_compiles=True) -> Build:
+                 auto_compiles=True, extra=()) -> Build:
     """An Ipopt nlpsol of ``nlp`` (dict x, p, f, g of CasADi expressions) with options ``opts``,
-    compiled from cached C when ``compile`` allows; see the module notes. Returns a :class:`Build`."""
+    compiled from cached C when ``compile`` allows; see the module notes. Returns a :class:`Build`.
+
+    ``extra``: Functions the caller evaluates itself next to the solver (e.g. a residual and its
+    Jacobian for Newton steps); they go into the same library (one compile) and come back in
+    ``Build.functions`` by name, compiled or as given."""
     opts = dict(opts or {})
+    extra = list(extra)
     mode = compile_mode(compile, f"nlpsol {name}")
     vm = ca.nlpsol(name, "ipopt", nlp, opts)
+    same = {f.name(): f for f in extra}
     if mode is False or (mode == "auto" and not auto_compiles):
         why = "virtual machine requested" if mode is False else "virtual machine (compiling does not pay here)"
-        return Build(vm, False, False, "", "", 0.0, 0.0, why)
-    lazy = _Lazy([vm.oracle()], lambda: nlp_functions(vm), ["nlpsol ipopt"] + list(vm.get_function()))
+        return Build(vm, False, False, "", "", 0.0, 0.0, why, same)
+    lazy = _Lazy([vm.oracle()] + extra, lambda: nlp_functions(vm) + extra,
+                 ["nlpsol ipopt"] + list(vm.get_function()) + [f.name() for f in extra])
     lib, info = _library(name, lazy, mode, flags, say)
     if lib is None:
-        return Build(vm, False, library="", **info)
+        return Build(vm, False, library="", functions=same, **info)
     solver = ca.nlpsol(name, "ipopt", str(lib), opts)
-    return Build(solver, True, library=str(lib), **info)
+    ext = {f.name(): ca.external(f.name(), str(lib)) for f in extra}
+    return Build(solver, True, library=str(lib), functions=ext, **info)
 
 
 def make_nlpsol(name, nlp, opts=None, compile=None, say=_stderr, flags=None,

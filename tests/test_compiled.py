@@ -187,9 +187,15 @@ def test_key_follows_tables_and_problem_structure(aircraft, monkeypatch):
     assert key(changed) != k0
 
 
+@pytest.fixture
+def quick_flags(monkeypatch):
+    """-O0: the agreement does not depend on the optimisation level, and it compiles fastest."""
+    monkeypatch.setenv(cc.ENV_FLAGS, "-O0")
+
+
 @needs_cc
 @pytest.mark.slow
-def test_compiled_trim_equals_vm(cache, model):
+def test_compiled_trim_equals_vm(cache, quick_flags, model):
     from spin_ocp.trim import rectilinear_trim
     from spin_ocp.units import FT, KT
 
@@ -207,7 +213,7 @@ def test_compiled_trim_equals_vm(cache, model):
 
 @needs_cc
 @pytest.mark.slow
-def test_compiled_recovery_equals_vm(cache, aircraft):
+def test_compiled_recovery_equals_vm(cache, quick_flags, aircraft):
     """A small recovery (N 12): the same optimum (objective to 1e-6 relative) compiled and on the VM."""
     from spin_ocp.recovery.problem import load_recovery_problem
     from spin_ocp.recovery.solve import solve_recovery
@@ -222,3 +228,23 @@ def test_compiled_recovery_equals_vm(cache, aircraft):
     assert c.stages[-1].objective == pytest.approx(vm.stages[-1].objective, rel=1e-6)
     assert c.altitude_lost_m == pytest.approx(vm.altitude_lost_m, abs=1e-3)
     assert c.ipopt_status == vm.ipopt_status == "Solve_Succeeded"
+
+
+@needs_cc
+@pytest.mark.slow
+def test_compiled_spin_trim_and_its_newton_functions_equal_vm(cache, quick_flags, model):
+    """The spin trim's solver, residual and Jacobian (one library) give the VM's spin mode."""
+    from spin_ocp.spin.trim import SpinTrimmer
+    from spin_ocp.units import DEG
+
+    u = np.array([-25 * DEG, -25 * DEG, 0.0, 0.0])
+    guess = np.array([45.7, 48.7 * DEG, -5.3 * DEG, 2.75, -41 * DEG, -1.6 * DEG])
+    vm, c = SpinTrimmer(model, compile=False), SpinTrimmer(model, compile=True)
+    assert c.build.compiled and not vm.build.compiled
+    zv = vm.solve(u, 3048.0, guess)[0]
+    zc = c.solve(u, 3048.0, guess)[0]
+    assert np.allclose(zc, zv, rtol=1e-9, atol=1e-12)
+    for fv, fc in ((vm.residual, c.residual), (vm.jacobian, c.jacobian)):
+        a, b = fv(zv * 1.01, u, 3048.0), fc(zv * 1.01, u, 3048.0)
+        for x, y in zip(a if isinstance(a, (list, tuple)) else [a], b if isinstance(b, (list, tuple)) else [b]):
+            assert np.allclose(np.asarray(y), np.asarray(x), rtol=1e-12, atol=1e-14)

@@ -98,8 +98,12 @@ class SpinTrimmer:
                 "ipopt.mu_strategy": "adaptive", "ipopt.nlp_scaling_method": "none",
                 "error_on_fail": False}
         opts.update(ipopt_options or {})
-        self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile, auto_compiles=False)
+        self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile, auto_compiles=False,
+                                  extra=[self.residual, self.jacobian])
         self.solver = self.build.solver
+        # the Newton polish and continuation call these: compiled with the solver when it is
+        self.residual = self.build.functions["spin_residual"]
+        self.jacobian = self.build.functions["spin_residual_jac"]
 
     def bounds(self, sign):
         """Box of (V, alpha, beta, Omega, theta, phi) for a spin of the given sign of Omega."""
