@@ -127,7 +127,7 @@ def bench_cli_recover(out_root):
     out = {}
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.pop("SPIN_OCP_COMPILE", None)
-    clear()
+    clear()  # the run's own cache (SPIN_OCP_CACHE), never the user's
     for label, extra in (("cold_cache_s", []), ("warm_cache_s", []), ("no_compile_s", ["--no-compile"])):
         t0 = time.perf_counter()
         r = subprocess.run([sys.executable, "-m", "spin_ocp", "recover", problem, "--out",
@@ -188,7 +188,7 @@ def main(argv=None):
     os.environ["SPIN_OCP_CACHE"] = args.cache or str(Path(scratch.name) / "cache")
     os.environ.pop("SPIN_OCP_COMPILE", None)
     R = {"steps": 5 if q else 7, "jsbsim": 3 if q else 7, "manoeuvre": 3 if q else 5, "trim_starts": 20 if q else 50,
-         "recovery_runs": {40: 1} if q else {40: 3, 100: 2}, "continuation": 3 if q else 5}
+         "recovery_runs": {40: 1} if q else {40: 2, 100: 2}, "continuation": 3 if q else 5}
     machine = machine_info()
     machine["load_average_before"] = list(os.getloadavg())
     wall0 = time.perf_counter()
@@ -208,11 +208,17 @@ def main(argv=None):
     log("[3] spin trim ...")
     trim_summary, trim_ratio, _ = bench_spin_trim.measure(R["trim_starts"])
     log("[4] recovery OCP (virtual machine and compiled C) ...")
-    rec = [row for n, runs in R["recovery_runs"].items()
-           for row in bench_recovery.measure([n], runs, verbose=True, modes=(False, True),
-                                             resimulate_last=True)]
-    rec_compile = compile_record("spin_recovery")
     N_big = max(R["recovery_runs"])
+    cli = None
+    if not args.no_cli and not q:  # first: its cold run compiles the N = 100 NLP into the run's cache
+        log("    CLI spin-ocp recover: cold cache (compiles), warm cache, --no-compile ...")
+        cli = bench_cli_recover(Path(scratch.name) / "cli")
+        log(f"    CLI: {cli}")
+    rec = []
+    for n, runs in R["recovery_runs"].items():
+        modes = (False, True) if (n == N_big or q) else (False,)
+        rec += bench_recovery.measure([n], runs, verbose=True, modes=modes, resimulate_last=True)
+    rec_compile = compile_record("spin_recovery")
     peer = None
     if not args.no_rockit:
         log(f"    rockit peer, N = {N_big} ...")
@@ -221,10 +227,6 @@ def main(argv=None):
         peer = bench_rockit.solve_rockit(load_recovery_problem(ROOT / "problems" / "recovery_min_altitude.toml")
                                          .with_options(N=N_big))
         log(f"    rockit: {peer}")
-    cli = None
-    if not args.no_cli and not q:
-        log("    CLI spin-ocp recover: cold cache, warm cache, --no-compile ...")
-        cli = bench_cli_recover(Path(scratch.name) / "cli")
     log("[5] continuation ...")
     cont = bench_continuation(R["continuation"])
     cont_c = bench_continuation(R["continuation"], compile=True)

@@ -248,3 +248,19 @@ def test_compiled_spin_trim_and_its_newton_functions_equal_vm(cache, quick_flags
         a, b = fv(zv * 1.01, u, 3048.0), fc(zv * 1.01, u, 3048.0)
         for x, y in zip(a if isinstance(a, (list, tuple)) else [a], b if isinstance(b, (list, tuple)) else [b]):
             assert np.allclose(np.asarray(y), np.asarray(x), rtol=1e-12, atol=1e-14)
+
+
+@needs_cc
+def test_cli_cache_list_and_clear(cache, capsys):
+    from spin_ocp.cli import main
+
+    b = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=True, say=lambda m: None)
+    assert main(["cache", "list"]) == 0
+    out = capsys.readouterr().out
+    assert str(cache) in out and b.key[:12] in out and "toy" in out and " ok" in out
+    assert main(["cache", "list", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert [e["key"] for e in listed["entries"]] == [b.key] and listed["entries"][0]["valid"]
+    assert main(["cache", "clear"]) == 0
+    assert "removed 1 entry" in capsys.readouterr().out
+    assert cc.list_entries() == [] and not (cache / b.key).exists()
