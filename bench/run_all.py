@@ -188,7 +188,7 @@ def main(argv=None):
     os.environ["SPIN_OCP_CACHE"] = args.cache or str(Path(scratch.name) / "cache")
     os.environ.pop("SPIN_OCP_COMPILE", None)
     R = {"steps": 5 if q else 7, "jsbsim": 3 if q else 7, "manoeuvre": 3 if q else 5, "trim_starts": 20 if q else 50,
-         "recovery_runs": {40: 1} if q else {40: 2, 100: 2}, "continuation": 3 if q else 5}
+         "recovery_runs": {40: 1} if q else {40: 1, 100: 1}, "continuation": 3 if q else 5}
     machine = machine_info()
     machine["load_average_before"] = list(os.getloadavg())
     wall0 = time.perf_counter()
@@ -293,12 +293,12 @@ def main(argv=None):
     rows.append(("6", f"atlas {atlas['cells']} cells, {atlas['workers']} workers ({atlas['modes']} modes)",
                  atlas["wall_s"], "t", 1, atlas["wall_s"] / 10.0, "/ 10 s target"))
 
-    lines = [f"{'#':2s} {'benchmark':50s} {'median':>11s} {'reps':>5s} {'ratio':>9s}  ratio of",
-             "-" * 100]
+    lines = [f"{'#':2s} {'benchmark':64s} {'median':>11s} {'reps':>5s} {'ratio':>9s}  ratio of",
+             "-" * 114]
     for sec, what, value, kind, n, ratio, meaning in rows:
         v = f"{value:.1f} /s" if kind == "rate" else (f"{value:.2f} x" if kind == "x" else fmt_t(value))
-        lines.append(f"{sec:2s} {what:50s} {v:>11s} {n:>5d} {ratio:>9.3g}  {meaning}")
-    lines.append("-" * 100)
+        lines.append(f"{sec:2s} {what:64s} {v:>11s} {n:>5d} {ratio:>9.3g}  {meaning}")
+    lines.append("-" * 114)
     lines.append(f"{machine['cpu_model']}, {machine['cpu_count']} CPUs, {machine['platform']}; Python "
                  f"{machine['python']}, casadi {machine['casadi']}, jsbsim {machine['jsbsim']}")
     la, lb = machine["load_average_before"], machine["load_average_after"]
