@@ -89,8 +89,9 @@ class TranscriptionOptions:
     fixed_point_tol: float = 1e-2  #: contraction-bound tolerance of the alpha-dot loop in the NLP (2 iterations)
     print_level: int = 0
     threads: int = 2
-    #: "auto" (compiled C when a compiler exists), True or False (CasADi's virtual machine); see spin_ocp.compiled
-    compile: object = "auto"
+    #: "auto" (compiled C when a compiler exists), True or False (CasADi's virtual machine); None:
+    #: $SPIN_OCP_COMPILE or "auto" (see spin_ocp.compiled)
+    compile: object = None
     #: allowed re-simulation mismatch (adaptive CVODES vs the optimiser's nodes) per state group;
     #: keys of RESIM_TOLERANCE, missing ones take its defaults
     resim_tolerance: dict = field(default_factory=dict)
