@@ -51,7 +51,7 @@ def main(argv=None):
         ax.set_xlim(0, max(v) * 1.25)
         ax.invert_yaxis()
     ax.set_xlabel("wall time of the command, s")
-    ax.set_title("spin-ocp recover problems/recovery_min_altitude.toml")
+    ax.set_title("spin-ocp recover (N = 100): the whole command")
     m = d["machine"]
     la = m.get("load_average_before", [float("nan")])[0]
     fig.suptitle(f"{m['cpu_model']}, {m['cpu_count']} CPUs (shared; load {la:.1f} at the start). "
