@@ -233,8 +233,6 @@ def function_flops(fun, degrees_of):
 
 def rk4_step_flops(model):
     """Estimated flops of one ``spin_rk4`` step of ``model``: 4 f calls plus the RK4 combination."""
-    import casadi as ca
-
     aero = model.aero
     tabs = [aero.base, aero.base_xz, aero.aileron, aero.aileron_xz, aero.damping_table]
     by_shape = {}
@@ -247,7 +245,6 @@ def rk4_step_flops(model):
     def degrees_of(n_in, m):
         return by_shape.get((n_in, m), (3,) * n_in)
 
-    x, u, dt = ca.MX.sym("x", 13), ca.MX.sym("u", 4), ca.MX.sym("dt")
     f_flops = function_flops(model.f, degrees_of)
     return {"f_flops": f_flops, "rk4_flops": 4 * f_flops + 13 * 10, "note": "estimate from the MX instructions; "
             "B-splines by the de Boor formula (see bench_codegen.bspline_flops)"}
