@@ -76,7 +76,7 @@ class RecoveryResult:
     iterations: int
     solve_time_s: float
     hessian: str
-    solver_kind: str = ""  #: "compiled C (cached)", "compiled C (compiled now, X s)" or "virtual machine ..."
+    solver_kind: str = ""  #: "compiled C (from the cache)", "compiled C (compiled now in X s)" or "virtual machine ..."
     resim: object = None  #: Trajectory of the re-simulated optimal controls
     mismatch: dict = field(default_factory=dict)
     baselines: dict = field(default_factory=dict)
