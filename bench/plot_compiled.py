@@ -33,7 +33,7 @@ def main(argv=None):
     if med.get("rockit_solve_s"):
         labels.append("rockit (VM)")
         vals.append(med["rockit_solve_s"])
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     ax = axes[0]
     bars = ax.barh(labels, vals, color=["#888888", "#1f77b4", "#ff7f0e"][:len(vals)])
     ax.bar_label(bars, [f"{v:.1f} s" for v in vals], padding=3)
@@ -51,7 +51,7 @@ def main(argv=None):
         ax.set_xlim(0, max(v) * 1.25)
         ax.invert_yaxis()
     ax.set_xlabel("wall time of the command, s")
-    ax.set_title("spin-ocp recover (N = 100): the whole command")
+    ax.set_title("whole spin-ocp recover command, N = 100")
     m = d["machine"]
     la = m.get("load_average_before", [float("nan")])[0]
     fig.suptitle(f"{m['cpu_model']}, {m['cpu_count']} CPUs (shared; load {la:.1f} at the start). "
