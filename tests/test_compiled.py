@@ -264,3 +264,12 @@ def test_cli_cache_list_and_clear(cache, capsys):
     assert main(["cache", "clear"]) == 0
     assert "removed 1 entry" in capsys.readouterr().out
     assert cc.list_entries() == [] and not (cache / b.key).exists()
+
+
+def test_recover_cli_has_no_compile_flag():
+    from spin_ocp.cli import build_parser
+
+    args = build_parser().parse_args(["recover", "problems/recovery_min_altitude.toml", "--out", "x", "--no-compile"])
+    assert args.no_compile is True
+    args = build_parser().parse_args(["recover", "problems/recovery_min_altitude.toml", "--out", "x"])
+    assert args.no_compile is False
