@@ -165,7 +165,7 @@ def test_problem_file_compile_option(tmp_path, aircraft):
 
 
 def test_key_follows_tables_and_problem_structure(aircraft, monkeypatch):
-    """The content hash changes with one table value and with N, and not with a new altitude."""
+    """The content hash of the trim NLP changes with one table value (and is deterministic)."""
     from dataclasses import replace
 
     from spin_ocp.aero import TableAero
@@ -185,6 +185,28 @@ def test_key_follows_tables_and_problem_structure(aircraft, monkeypatch):
     k0 = key(SpinModel(aircraft))
     assert key(SpinModel(aircraft)) == k0  # deterministic
     assert key(changed) != k0
+
+
+def test_recovery_key_follows_N_not_the_initial_altitude(aircraft):
+    """The initial altitude is an NLP parameter (one library serves every altitude); N is structure."""
+    from spin_ocp.dynamics import make_state
+    from spin_ocp.recovery.problem import load_recovery_problem
+    from spin_ocp.recovery.transcription import build_nlp, nlp_model
+
+    comp = cc.Compiler(("gcc",), "gcc (test) 1")
+    pr = load_recovery_problem(Path(__file__).parents[1] / "problems" / "recovery_min_altitude.toml",
+                               aircraft).with_options(N=4, compile=False)
+    model = nlp_model(pr)
+    u0 = np.array([-0.436, -0.436, 0.0, 0.0])
+
+    def key(problem, altitude):
+        x0 = make_state(45.0, 0.85, -0.09, 1.0, 0.5, 2.0, theta=-0.7, altitude=altitude)
+        nlp = build_nlp(problem, x0, u0, model)
+        return cc.entry_key(compiled.content_of([nlp.solver.oracle()], nlp.solver.get_function()), comp)
+
+    k = key(pr, 3000.0)
+    assert key(pr, 4500.0) == k
+    assert key(pr.with_options(N=5), 3000.0) != k
 
 
 @pytest.fixture
