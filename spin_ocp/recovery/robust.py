@@ -43,9 +43,12 @@ SLACK_TOL = 1e-4
 MAX_REDRAWS = 5  #: per scenario: draws without a spin are replaced, at most this many times
 
 
-def make_nlp_solver(name, nlp, options):
-    """The one place the robust problem's Ipopt solver is created."""
-    return ca.nlpsol(name, "ipopt", nlp, options)
+def make_nlp_solver(name, nlp, options, compile=None):
+    """The one place the robust problem's Ipopt solver is created: compiled C from the cache
+    where ``compile`` allows (:func:`spin_ocp.compiled.make_nlpsol`), else the virtual machine."""
+    from ..compiled import make_nlpsol
+
+    return make_nlpsol(name, nlp, options, compile=compile)
 
 
 # ---- scenarios --------------------------------------------------------------------------------
@@ -230,7 +233,8 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
              "acceptable_tol": 1e-4, "acceptable_iter": 10, "nlp_scaling_method": "gradient-based",
              "honor_original_bounds": "yes"}
     solver = make_nlp_solver("robust_recovery", {"x": w, "p": rho, "f": J, "g": ca.vertcat(*g)},
-                             {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
+                             {"ipopt": ipopt, "print_time": False, "error_on_fail": False},
+                             compile=opt.compile)
     return RobustNLP(solver, lbw / scale_w, ubw / scale_w, np.array(lbg), np.array(ubg), scale_w, N, K, idx)
 
 

@@ -78,6 +78,7 @@ class RecoveryResult:
     iterations: int
     solve_time_s: float
     hessian: str
+    solver_kind: str = ""  #: "compiled C (from the cache)", "compiled C (compiled now in X s)" or "virtual machine ..."
     resim: object = None  #: Trajectory of the re-simulated optimal controls
     mismatch: dict = field(default_factory=dict)
     baselines: dict = field(default_factory=dict)
@@ -127,7 +128,7 @@ class RecoveryResult:
             "final_alpha_deg": float(self.x[-1, 1] / DEG), "final_gamma_deg": float(self.y[-1, IY["gamma"]] / DEG),
             "final_rates_radps": self.x[-1, 3:6].tolist(), "final_speed_mps": float(self.x[-1, 0]),
             "ipopt_status": self.ipopt_status, "iterations": self.iterations, "solve_time_s": self.solve_time_s,
-            "hessian": self.hessian,
+            "hessian": self.hessian, "solver": self.solver_kind,
             "stages": [s.__dict__ for s in self.stages],
             "resimulation_mismatch": self.mismatch,
             "resimulation_tolerance": pr.resimulation_tolerance(),
@@ -190,7 +191,7 @@ def _controls_on_limits(nlp, sol, problem):
 
 
 def _run(nlp, w0, lbw, ubw, rho, lam_x0=None, lam_g0=None):
-    args = dict(x0=w0, lbx=lbw, ubx=ubw, lbg=nlp.lbg, ubg=nlp.ubg, p=rho)
+    args = dict(x0=w0, lbx=lbw, ubx=ubw, lbg=nlp.lbg, ubg=nlp.ubg, p=nlp.parameters(rho))
     if lam_x0 is not None:
         args.update(lam_x0=lam_x0, lam_g0=lam_g0)
     t0 = time.perf_counter()
@@ -225,9 +226,9 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     t_build = time.perf_counter()
     bar = {"now": None}  # the progress bar of the stage being solved (Ipopt iterations)
     on_iteration = (lambda: bar["now"].update(1)) if bars_on() else None
-    nlp = build_nlp(problem, spin.x, spin.u, nlp_model(problem), on_iteration=on_iteration)
-    say(f"NLP built: N = {nlp.N}, {nlp.n_w} variables, {len(nlp.lbg)} constraints, Hessian {nlp.hessian} "
-        f"({time.perf_counter() - t_build:.2f} s)")
+    nlp = build_nlp(problem, spin.x, spin.u, nlp_model(problem), on_iteration=on_iteration, say=say)
+    say(f"NLP built: N = {nlp.N}, {nlp.n_w} variables, {len(nlp.lbg)} constraints, Hessian {nlp.hessian}, "
+        f"{_solver_kind(nlp.build)} ({time.perf_counter() - t_build:.2f} s)")
     if std is not None:
         X, C, R, T = guess_from_baseline(nlp, std, problem)
     else:
@@ -281,7 +282,7 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     Y = np.array([np.asarray(full.outputs(xk, ck), float).ravel() for xk, ck in zip(s2["X"], s2["C"])])
     res = RecoveryResult(problem, t, s2["X"], s2["C"], s2["R"], s2["T"], Y, spin, tuple(stages), status,
                          sum(s.iterations for s in stages), sum(s.solve_time_s for s in stages), nlp.hessian,
-                         baselines=bases)
+                         _solver_kind(nlp.build), baselines=bases)
     if resimulate:
         traj, mm = resimulate_result(full, res, dt_out)
         res = RecoveryResult(**{**res.__dict__, "resim": traj, "mismatch": mm})
@@ -293,6 +294,15 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
                 + "; ".join(exceeded) + "); the result is not trusted: raise [transcription] N or substeps, "
                 "or use integrator = \"cvodes\"")
     return res
+
+
+def _solver_kind(build) -> str:
+    """How the NLP's functions run, for messages and the summary."""
+    if build is None or not build.compiled:
+        return "virtual machine" + (f" ({build.message})" if build is not None and build.message else "")
+    if build.cache_hit:
+        return "compiled C (from the cache)"
+    return f"compiled C (compiled now in {build.compile_time_s:.1f} s)"
 
 
 def _raise_infeasible(nlp, problem, w, sol, status, unmet, stages):

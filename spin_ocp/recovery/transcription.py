@@ -9,7 +9,10 @@ held constant on interval k (so the controls are piecewise linear and the rate l
 bounds on R_k), T the free final time (h = T/N), z the lowest altitude (epigraph of the
 min-altitude-loss objective: h_k >= z at every node), s >= 0 five slacks of the terminal
 conditions (alpha, |p|, |q|, |r|, gamma), used by the soft homotopy stage and fixed to 0 in the
-hard one.
+hard one. The solver's parameters are p = (rho, h0): the slack penalty weight and the initial
+altitude (:meth:`MultipleShootingNLP.parameters`), so one compiled solver serves both stages and
+spins at any altitude; the solver runs from compiled, cached C when the problem's ``compile``
+option allows (:mod:`spin_ocp.compiled`).
 
 Each interval is integrated by one CasADi Function (explicit RK4 with M substeps, controls
 linear inside, or CVODES) mapped over the N intervals with ``Function.map`` (one NLP graph,
@@ -94,6 +97,12 @@ class MultipleShootingNLP:
     idx_s: slice
     hessian: str
     iteration_callback: object = None  #: kept alive with the solver (see build_nlp's on_iteration)
+    build: object = None  #: :class:`spin_ocp.compiled.Build`: compiled C or the virtual machine, cache hit
+    h0: float = 0.0  #: initial altitude, m (an NLP parameter)
+
+    def parameters(self, rho):
+        """The solver's parameter vector p = (rho, initial altitude) for penalty weight ``rho``."""
+        return np.array([rho, self.h0], float)
 
     # ---- packing -------------------------------------------------------------------------------
     def pack(self, X, C, R, T, z=None, s=None):
@@ -124,10 +133,13 @@ class MultipleShootingNLP:
         return out
 
 
-def build_nlp(problem, x0, u0, model=None, on_iteration=None) -> MultipleShootingNLP:
+def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> MultipleShootingNLP:
     """Transcribe ``problem`` from the spin state ``x0`` (13) and controls ``u0`` (4).
 
-    ``on_iteration()``, if given, is called once per Ipopt iteration (progress bars)."""
+    The solver runs compiled C from the cache when ``problem.options.compile`` allows
+    (:func:`spin_ocp.compiled.build_nlpsol`); ``say`` receives its compile progress and messages.
+    ``on_iteration()``, if given, is called once per Ipopt iteration (progress bars).
+    """
     opt = problem.options
     N, M = opt.N, opt.substeps
     model = model or nlp_model(problem)
@@ -191,10 +203,13 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None) -> MultipleShootin
     rl = problem.control_rate_limits()
     rate_ref = np.array([rl["de"], rl["dr"], rl["da"], max(problem.thrust_rate_Nps, 1.0)])
     reg = problem.control_rate_weight * h * ca.sumsqr(Rk / ca.DM(rate_ref))
-    rho = ca.MX.sym("rho")  # penalty weight of the slacks (homotopy parameter)
+    # parameters: rho, the penalty weight of the slacks (homotopy), and the initial altitude (a
+    # parameter rather than a constant, so one compiled solver serves spins at every altitude)
+    par = ca.MX.sym("p", 2)
+    rho, h0 = par[0], par[1]
     penalty = rho * ca.sum1(s / ca.DM(SLACK_SCALE))
     if problem.objective == "min_altitude_loss":
-        J = (x0[IX["altitude"]] - z) / ALT_SCALE + problem.time_weight * T + reg + penalty
+        J = (h0 - z) / ALT_SCALE + problem.time_weight * T + reg + penalty
     else:
         J = T / T_SCALE + reg + penalty
 
@@ -231,14 +246,20 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None) -> MultipleShootin
              # Ipopt relaxes bounds by ~1e-8 internally; project the answer back inside them, so
              # controls on their travel limits pass the re-simulation's limit check exactly
              "honor_original_bounds": "yes"}
+    from ..compiled import build_nlpsol
+
     cb_opts, cb = {}, None
     if on_iteration is not None:
         from ..progress import ipopt_iteration_callback
 
-        cb = ipopt_iteration_callback(w.numel(), g.numel(), rho.numel(), on_iteration)
+        cb = ipopt_iteration_callback(w.numel(), g.numel(), par.numel(), on_iteration)
         cb_opts = {"iteration_callback": cb}
-    solver = ca.nlpsol("spin_recovery", "ipopt", {"x": w, "p": rho, "f": J, "g": g},
-                       {"ipopt": ipopt, "print_time": False, "error_on_fail": False, **cb_opts})
+    kw = {} if say is None else {"say": say}
+    built = build_nlpsol("spin_recovery", {"x": w, "p": par, "f": J, "g": g},
+                         {"ipopt": ipopt, "print_time": False, "error_on_fail": False, **cb_opts},
+                         compile=getattr(opt, "compile", None), **kw)
+    solver = built.solver
     g_fn = ca.Function("recovery_g", [w], [g])
     return MultipleShootingNLP(problem, N, solver, n_w, lbw / scale_w, ubw / scale_w, np.array(lbg),
-                               np.array(ubg), scale_w, labels, g_fn, idx_T, idx_z, idx_s, hess, cb)
+                               np.array(ubg), scale_w, labels, g_fn, idx_T, idx_z, idx_s, hess, cb, built,
+                               float(x0[IX["altitude"]]))
