@@ -236,11 +236,13 @@ def test_compiled_trim_equals_vm(cache, quick_flags, model):
 @needs_cc
 @pytest.mark.slow
 def test_compiled_recovery_equals_vm(cache, quick_flags, aircraft):
-    """A small recovery (N 12): the same optimum (objective to 1e-6 relative) compiled and on the VM."""
+    """A small recovery (N 20): the same optimum (objective to 1e-6 relative) compiled and on the VM.
+
+    (At N 12 the exact-Jacobian NLP stalls at Ipopt's acceptable level, on the VM and compiled alike.)"""
     from spin_ocp.recovery.problem import load_recovery_problem
     from spin_ocp.recovery.solve import solve_recovery
 
-    pr = load_recovery_problem("problems/recovery_min_altitude.toml", aircraft).with_options(N=12)
+    pr = load_recovery_problem("problems/recovery_min_altitude.toml", aircraft).with_options(N=20)
     out = {}
     for mode in (False, True):
         res = solve_recovery(pr.with_options(compile=mode), progress=None, resimulate=False, with_baselines=False)
