@@ -53,3 +53,23 @@ def note_outside_travel(notes):
     """Print one line per control accepted outside its travel (``--allow-outside-travel``)."""
     for n in notes:
         print(f"NOTE: {n} (accepted with --allow-outside-travel; the tables are extrapolated there)")
+
+
+def add_pool_args(parser):
+    """Add ``--workers N`` (local processes, 0: this process) and ``--scheduler ADDRESS`` (Dask)."""
+    parser.add_argument("--workers", type=int, default=2, help="local worker processes (0: this process)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
+    return parser
+
+
+def pool(args):
+    """``(executor, closer, where)`` for ``--workers``/``--scheduler`` (checked); executor is None
+    for ``--workers 0`` without a scheduler (run in this process); ``where`` describes it."""
+    from .. import validation as check
+    from ..spin.atlas import make_executor
+
+    workers = check.integer("--workers", args.workers, 0)
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{workers} local process(es)"
+    if workers == 0 and not args.scheduler:
+        return None, None, where
+    return (*make_executor(args.scheduler, workers), where)

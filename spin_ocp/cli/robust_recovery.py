@@ -4,6 +4,8 @@ the standard recovery."""
 
 from __future__ import annotations
 
+from .common import add_pool_args, pool
+
 OUTPUTS = ("robust.json", "schedule_nominal.csv", "schedule_robust.csv", "validation.csv", "robust_validation.png")
 
 
@@ -16,8 +18,7 @@ def add_parser(subparsers):
     p.add_argument("--draws", type=int, default=200, help="fresh table draws re-simulated for the validation")
     p.add_argument("--validation-seed", dest="validation_seed", type=int, default=None,
                    help="seed of the validation draws (default: [robust] seed + 1)")
-    p.add_argument("--workers", type=int, default=2, help="local worker processes (0: this process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
+    add_pool_args(p)
     p.set_defaults(func=cmd_robust_recovery)
     return p
 
@@ -35,10 +36,8 @@ def cmd_robust_recovery(args):
     from ..recovery.robust import ScenarioFactory, draw_scenarios, solve_robust, validate_schedules
     from ..recovery.solve import solve_recovery
     from ..results import output_dir, write_csv, write_json
-    from ..spin.atlas import make_executor
-    from ..units import DEG
-
     from .. import validation as check
+    from ..units import DEG
 
     check.integer("--draws", args.draws, 1)
     check.integer("--workers", args.workers, 0)
@@ -57,8 +56,7 @@ def cmd_robust_recovery(args):
     schedules = {"nominal_optimum": (nominal.t.tolist(), nominal.u.tolist()),
                  "robust_optimum": (robust.t.tolist(), robust.u.tolist()), "standard": "standard"}
     seed = rob.seed + 1 if args.validation_seed is None else args.validation_seed
-    executor, closer = (None, None) if (args.workers == 0 and not args.scheduler) else make_executor(args.scheduler, args.workers)
-    where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local process(es)"
+    executor, closer, where = pool(args)
     print(f"validation: {args.draws} fresh draws on {where}", flush=True)
     try:
         val = validate_schedules(str(Path(args.problem).resolve()), schedules, args.draws, seed, executor)

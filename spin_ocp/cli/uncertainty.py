@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_control_args
+from .common import add_control_args, add_pool_args, checked_controls, pool
 
 
 def add_parser(subparsers):
@@ -12,8 +12,7 @@ def add_parser(subparsers):
     p.add_argument("--draws", type=int, default=500, help="Monte Carlo draws (perturbed table sets)")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--sigma-scale", dest="sigma_scale", type=float, default=1.0, help="multiply every sigma")
-    p.add_argument("--workers", type=int, default=2, help="local worker processes (0: this process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
+    add_pool_args(p)
     p.set_defaults(func=cmd_uncertainty)
     return p
 
@@ -27,14 +26,11 @@ def cmd_uncertainty(args):
     from ..errors import SpinOcpError
     from ..plots.uncertainty import plot_propagation
     from ..results import output_dir, write_csv, write_json
-    from ..spin.atlas import make_executor
     from ..uncertainty.model import FieldSampler, load_uncertainty_model
     from ..uncertainty.propagation import first_order_sigma, mc_statistics, monte_carlo
     from ..uncertainty.sensitivity import QUANTITIES, QUANTITY_NAMES, spin_sensitivities
-    from .tables import plot_label
-
     from .. import validation as check
-    from .common import checked_controls
+    from .tables import plot_label
 
     check.integer("--draws", args.draws, 1)
     check.integer("--workers", args.workers, 0)
@@ -55,8 +51,7 @@ def cmd_uncertainty(args):
     um = load_uncertainty_model(model_file, engine.tables).scaled(args.sigma_scale)
     sampler = FieldSampler(um, engine.tables)
     sigma1 = [first_order_sigma(sampler, s) for s in results]
-    executor, closer = (None, None) if (args.workers == 0 and not args.scheduler) else make_executor(args.scheduler, args.workers)
-    where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local process(es)"
+    executor, closer, where = pool(args)
     print(f"{label}\n{len(results)} mode(s); Monte Carlo of {args.draws} draws on {where}", flush=True)
     try:
         mc = monte_carlo(ref, str(model_file.resolve()), results, args.draws, args.seed, executor, args.sigma_scale)
