@@ -254,10 +254,12 @@ def _resolve(controls, trim_u):
     return out
 
 
-def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
+def run_manoeuvre(problem: ManoeuvreProblem, progress=None, aircraft=None):
     """Trim, locate the stall, simulate; returns ``(Trajectory, summary dict)``.
 
     ``progress(t, x)`` is called during the main simulation (every <= 10 simulated seconds).
+    ``aircraft`` (an :class:`~spin_ocp.aircraft.Aircraft`) flies instead of ``problem.aircraft``
+    (used by the synthetic model's calibration, which builds tables in memory).
     """
     from .aircraft import load_aircraft
     from .dynamics import IU, IX, SpinModel
@@ -265,7 +267,7 @@ def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
     from .trim import rectilinear_trim
 
     wall0 = time.perf_counter()
-    ac = load_aircraft(problem.aircraft)
+    ac = load_aircraft(problem.aircraft) if aircraft is None else aircraft
     check_event_limits(problem, ac)
     model = SpinModel(ac)
     trim = rectilinear_trim(model, problem.speed, problem.altitude, problem.thrust)

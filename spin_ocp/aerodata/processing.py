@@ -341,12 +341,12 @@ def build_tables(aircraft_folder, force=False, progress=print, positive_beta="ma
                          "pass --force (force=True) to regenerate them")
     # Process first, delete and write after: a failing run leaves the existing tables in place.
     if generate:
-        from ..synthetic.wamira_like import write_raw_runs
+        from ..synthetic.wamira_like import parameters_for, write_raw_runs
 
         staging = Path(tempfile.mkdtemp(prefix=".raw-", dir=folder))
         try:
             progress(f"generating synthetic raw runs (staged in {staging})")
-            write_raw_runs(staging)
+            write_raw_runs(staging, parameters_for(folder))  # folder/calibration.toml, if any
             progress(f"processing {raw} (report section 3.3)")
             db, report = process(staging, positive_beta=positive_beta)
         except BaseException:

@@ -42,6 +42,7 @@ __all__ = [
     "damping_matrix",
     "strip_geometry",
     "section_coefficients",
+    "dip_window",
 ]
 
 _DEG = np.pi / 180.0
@@ -87,6 +88,13 @@ class StripParameters:
     ct_sep_amp: float = 0.350          # residual forward chord force, separated; TUNED: spin alpha
     ct_sep_alpha_rad: float = 52.5 * _DEG      # local angle where it collapses; TUNED (49 deg, v1)
     ct_sep_width_rad: float = 6.0 * _DEG       # width of the collapse (3 deg v1: too sharp for the 10 deg table grid)
+    # post-stall normal-force dip of the WING sections (separated branch multiplied by
+    # 1 + cn_dip_amp * bump, bump a smooth window between two local angles): amp < 0 makes the
+    # section C_N fall past the stall (negative slope), so the down-going wing autorotates
+    cn_dip_amp: float = 0.0            # relative change at the bottom of the dip (-1..0)
+    cn_dip_start_rad: float = 17.0 * _DEG      # local angle of the window's rising edge
+    cn_dip_end_rad: float = 26.0 * _DEG        # local angle of the window's falling edge
+    cn_dip_width_rad: float = 2.0 * _DEG       # width of both edges
 
     # --- tailplane --------------------------------------------------------------------
     n_tail_strips: int = 6             # per semispan
@@ -102,6 +110,12 @@ class StripParameters:
     downwash_gain: float = 0.40        # d(eps)/d(alpha) in attached flow
     elevator_tau: float = 0.55         # 40 % chord elevator
     elevator_kappa: float = 0.25
+    # tailplane in the stalled wing's wake: dynamic-pressure loss tail_wake_depth * (1 - w_att),
+    # w_att the wing's attached-flow weight, until the wake passes above the tailplane at body
+    # alpha tail_wake_alpha_end (logistic in sin alpha, width tail_wake_width); 0 = no wake
+    tail_wake_depth: float = 0.0
+    tail_wake_alpha_end_rad: float = 35.0 * _DEG
+    tail_wake_width_rad: float = 5.0 * _DEG
 
     # --- fin and rudder ---------------------------------------------------------------
     n_fin_strips: int = 10
@@ -261,6 +275,7 @@ def strip_geometry(params: StripParameters) -> dict:
                                 p.fin_alpha_stall_rad)
     g["tau"] = per_kind(p.aileron_tau, p.elevator_tau, p.rudder_tau)
     g["kappa"] = per_kind(p.aileron_kappa, p.elevator_kappa, p.rudder_kappa)
+    g["dip"] = per_kind(1.0, 0.0, 0.0)  # the post-stall C_N dip acts on the wing sections only
     # ailerons only act on aileron strips; flap effectiveness zero elsewhere is handled by ka=0
 
     # fuselage -----------------------------------------------------------------------------
@@ -284,13 +299,27 @@ def _logistic(x):
     return 0.5 * (1.0 + np.tanh(0.5 * x))
 
 
+def dip_window(alpha, params):
+    """Smooth window (0..1) in the local angle between ``cn_dip_start`` and ``cn_dip_end``:
+    logistic edges in sin^2 alpha, so it is even and pi-periodic in alpha (the same in reverse
+    flow at 180 deg - alpha, where the separated branch is symmetric anyway)."""
+    p = params
+    s2 = np.sin(alpha) ** 2
+
+    def edge(a0):
+        return (s2 - np.sin(a0) ** 2) / (np.sin(2.0 * a0) * p.cn_dip_width_rad)
+
+    return _logistic(edge(p.cn_dip_start_rad)) * _logistic(-edge(p.cn_dip_end_rad))
+
+
 def section_coefficients(alpha, delta, lift_slope, alpha_stall, tau, kappa, params,
-                         stall_width=None):
+                         stall_width=None, dip=0.0):
     """Section normal force, chordwise force (positive towards the leading edge) and
     centre-of-pressure position (fraction of chord from the leading edge).
 
     ``alpha`` is the local angle of attack (any real value, 2*pi periodic), ``delta`` the
-    local flap deflection (positive increases the normal force).
+    local flap deflection (positive increases the normal force). ``dip`` (0 or 1 per strip)
+    switches on the post-stall normal-force dip (:func:`dip_window`, wing sections).
     """
     p = params
     width = p.wing_stall_width_rad if stall_width is None else stall_width
@@ -305,6 +334,8 @@ def section_coefficients(alpha, delta, lift_slope, alpha_stall, tau, kappa, para
     sin_sep = np.sin(a_sep)
     cn_sep = p.cn_sep_amp * sin_sep * (sin_sep**2 + p.cn_sep_eps**2) ** (-0.5 * p.cn_sep_power)
     cn_sep = cn_sep * (1.0 + p.cn_sep_eps**2) ** (0.5 * p.cn_sep_power)  # =amp at 90 deg
+    if p.cn_dip_amp != 0.0:
+        cn_sep = cn_sep * (1.0 + p.cn_dip_amp * dip * dip_window(a_sep, p))
     s2c = np.sin(p.ct_sep_alpha_rad) ** 2
     ct_sep = p.ct_sep_amp * np.cos(a_sep) * _logistic(
         (s2c - sin_sep**2) / (np.sin(2.0 * p.ct_sep_alpha_rad) * p.ct_sep_width_rad))
@@ -351,11 +382,16 @@ def body_coefficients(params: StripParameters, alpha, beta, p_hat, q_hat, r_hat,
     alpha_loc = alpha_geo - g["downwash"] * eps
     delta = g["ke"] * de[..., None] + g["kr"] * dr[..., None] + g["ka"] * da[..., None]
     cn, ct, xcp = section_coefficients(alpha_loc, delta, g["lift_slope"], g["alpha_stall"],
-                                       g["tau"], g["kappa"], pr)
+                                       g["tau"], g["kappa"], pr, dip=g["dip"])
     # tailplane wake on the lower fin at positive high alpha
     wake = _logistic((sa - np.sin(pr.fin_shield_alpha_rad))
                      / (pr.fin_shield_width_rad * np.cos(pr.fin_shield_alpha_rad)))
     eta = g["eta"] * (1.0 - pr.fin_shield_depth * g["shield"] * wake[..., None])
+    if pr.tail_wake_depth != 0.0:
+        below = _logistic((np.sin(pr.tail_wake_alpha_end_rad) - sa)
+                          / (pr.tail_wake_width_rad * np.cos(pr.tail_wake_alpha_end_rad)))
+        loss = pr.tail_wake_depth * (1.0 - w_att[..., 0]) * below  # (...,)
+        eta = eta * (1.0 - g["downwash"] * loss[..., None])
     scale = eta * q_loc * g["chord"] * g["width"] / pr.S_m2     # (...,N)
     f = scale[..., None] * (cn[..., None] * g["en"] + ct[..., None] * g["et"])  # (...,N,3)
     r_cp = r - ((xcp - 0.25) * g["chord"])[..., None] * g["et"]

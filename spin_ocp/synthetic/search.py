@@ -1,0 +1,293 @@
+"""Derivative-free calibration of the SYNTHETIC Wamira-like strip model against every target.
+
+``calibrate(...)`` runs scipy's differential evolution (seeded, one worker) over a declared set of
+strip-model parameters with bounds; each evaluation builds the tables (synthetic tunnel + the
+report's processing), trims, flies the manoeuvre both ways and finds the Table-1 mode
+(:func:`~spin_ocp.synthetic.targets.evaluate`). The objective is the sum of squared band
+violations. Every evaluation is appended to ``history.csv``; the best one, with every target's
+value, goes to ``calibration.json`` and ``calibration.toml`` in the output folder. With
+``write=True`` the best parameter set replaces ``tables/<aircraft>/calibration.toml`` and the
+tables are rebuilt from it, staged in a temporary folder and swapped in only at the very end
+(an interrupted search leaves the shipped tables untouched).
+
+The parameter file ``calibration.toml`` (read by ``wamira_like.default_parameters``)::
+
+    [parameters]          # strip-model values that differ from StripParameters' defaults
+    cn_dip_amp = -0.3     # angles as <name>_deg for the model's <name>_rad fields
+    cn_dip_start_deg = 17.0
+    [search]              # how they were found (for the record and for a re-run)
+    seed = 1
+    budget = 400
+    [search.bounds]
+    cn_dip_amp = [-0.6, 0.0]
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import shutil
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SpinOcpError
+from ..results import output_dir, write_json
+from .strip_model import StripParameters
+
+__all__ = ["CalibrationError", "DEFAULT_BOUNDS", "parse_bounds", "check_bands", "to_model_value",
+           "params_from_values", "read_calibration", "write_calibration_toml", "calibrate",
+           "CALIBRATION_FILE"]
+
+CALIBRATION_FILE = "calibration.toml"
+OUTPUT_FILES = ("history.csv", "calibration.json", CALIBRATION_FILE)
+
+#: the declared search space: parameter (edge units: degrees for the model's *_rad fields) ->
+#: (lower, upper). Each is physically motivated (MODEL.md section 10).
+DEFAULT_BOUNDS = {
+    "cn_dip_amp": (-0.5, 0.0),          # post-stall C_N loss of the wing section (autorotation)
+    "cn_dip_start_deg": (17.0, 28.0),   # where it begins (local section angle)
+    "cn_dip_end_deg": (26.0, 45.0),     # where the plateau is regained
+    "cn_dip_width_deg": (2.0, 6.0),     # width of both edges
+    "elevator_tau": (0.50, 0.70),       # elevator power (40-50 % chord elevator)
+    "tail_wake_depth": (0.0, 0.5),      # tailplane dynamic-pressure loss in the stalled wing's wake
+    "tail_wake_alpha_end_deg": (25.0, 45.0),  # body alpha where that wake passes above the tail
+    "rudder_tau": (0.50, 0.70),         # rudder power (45-55 % chord rudder)
+    "fin_shield_alpha_deg": (20.0, 40.0),  # body alpha where the tailplane wake reaches the fin
+    "ct_sep_amp": (0.30, 0.40),         # residual forward chord force: yaw balance of the flat spin
+    "fuse_cd_lateral": (0.30, 0.60),    # aft-fuselage cross-flow drag: yaw damping
+    "asym_Cl": (-0.006, 0.0),           # rigging rolling-moment asymmetry (starboard/port difference)
+}
+
+
+class CalibrationError(SpinOcpError):
+    """A calibration request is malformed: unknown parameter, empty/inverted bounds, NaN target."""
+
+
+#: fields fixed by aircraft.toml (reference geometry, c.g.) or by the discretisation: not searchable
+NOT_SEARCHABLE = ("S_m2", "b_m", "cbar_ref_m", "cg_frac_cbar")
+
+
+def _field_of(name):
+    """Model field of an edge-unit parameter name (``x_deg`` -> ``x_rad``), or raise."""
+    names = {f.name for f in dataclasses.fields(StripParameters)} - set(NOT_SEARCHABLE)
+    if name.endswith("_deg") and name[:-4] + "_rad" in names:
+        return name[:-4] + "_rad", math.pi / 180.0
+    if name in names and not name.endswith("_rad") and not name.startswith("n_"):
+        return name, 1.0
+    edge = sorted(n[:-4] + "_deg" if n.endswith("_rad") else n for n in names if not n.startswith("n_"))
+    raise CalibrationError(f"unknown strip-model parameter '{name}'; give one of {edge} "
+                           "(angles in degrees as <name>_deg)")
+
+
+def to_model_value(name, value):
+    """(model field name, model value) of an edge-unit parameter."""
+    field, fac = _field_of(name)
+    return field, float(value) * fac
+
+
+def parse_bounds(bounds):
+    """Validate ``{name: (lo, hi)}``: known parameters, finite numbers, lo < hi."""
+    if not bounds:
+        raise CalibrationError("no parameters to search; give at least one NAME=LO:HI")
+    out = {}
+    for name, b in bounds.items():
+        _field_of(name)
+        try:
+            lo, hi = (float(v) for v in b)
+        except (TypeError, ValueError):
+            raise CalibrationError(f"bounds of '{name}' must be two numbers (lo, hi), got {b!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise CalibrationError(f"bounds of '{name}' must be finite, got [{lo}, {hi}]")
+        if not lo < hi:
+            raise CalibrationError(f"bounds of '{name}' are empty or inverted: [{lo}, {hi}]; "
+                                   "give lo < hi")
+        out[name] = (lo, hi)
+    return out
+
+
+def check_bands(bands):
+    """Validate target bands ``{group: {name: (lo, hi)}}``: no NaN, lo <= hi."""
+    for group, d in bands.items():
+        for name, (lo, hi) in d.items():
+            if math.isnan(lo) or math.isnan(hi):
+                raise CalibrationError(f"target '{group}.{name}' has a NaN bound [{lo}, {hi}]; "
+                                       "give numbers (inf for a one-sided band)")
+            if lo > hi:
+                raise CalibrationError(f"target '{group}.{name}' band is inverted: [{lo}, {hi}]")
+    return bands
+
+
+def params_from_values(values, base=None):
+    """A :class:`StripParameters` with the edge-unit ``values`` {name: value} applied to ``base``."""
+    base = StripParameters() if base is None else base
+    return base.replace(**dict(to_model_value(n, v) for n, v in values.items()))
+
+
+def read_calibration(path):
+    """``(parameters {edge name: value}, search dict)`` of a calibration.toml (validated)."""
+    path = Path(path)
+    try:
+        cfg = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CalibrationError(f"{path}: not valid TOML ({exc})") from None
+    unknown = sorted(set(cfg) - {"parameters", "search"})
+    if unknown:
+        raise CalibrationError(f"{path}: unknown section(s) {unknown}; allowed: parameters, search")
+    params = dict(cfg.get("parameters", {}))
+    for name, v in params.items():
+        _field_of(name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise CalibrationError(f"{path} [parameters]: '{name}' must be a finite number, got {v!r}")
+    return params, dict(cfg.get("search", {}))
+
+
+def write_calibration_toml(path, values, search):
+    """Write a calibration.toml (values repr-exact, so a rebuild is bit-for-bit)."""
+    lines = ["# SYNTHETIC Wamira-like strip model: the shipped calibrated parameter set (the values",
+             "# that differ from StripParameters' defaults; angles in degrees). Written by",
+             "# 'spin-ocp tables calibrate'; 'spin-ocp tables build wamira_like' builds the tables from it.",
+             "[parameters]"]
+    lines += [f"{n} = {float(v)!r}" for n, v in values.items()]
+    lines += ["", "[search]"]
+    for k, v in search.items():
+        if k != "bounds":
+            lines.append(f"{k} = {json.dumps(v)}")
+    lines += ["", "[search.bounds]"]
+    lines += [f"{n} = [{float(lo)!r}, {float(hi)!r}]" for n, (lo, hi) in search.get("bounds", {}).items()]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def _progress(total, desc):
+    """A progress bar (tqdm behind one small function, swappable for the project's helper)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="eval", dynamic_ncols=True)
+
+
+class _Budget(Exception):
+    """Raised inside the objective once the evaluation budget is spent."""
+
+
+@dataclasses.dataclass
+class _History:
+    names: list
+    path: Path
+    rows: list = dataclasses.field(default_factory=list)
+    best: dict | None = None
+
+    def add(self, values, result):
+        row = {"eval": len(self.rows), "objective": result["objective"],
+               "wall_time_s": result["wall_time_s"], **values,
+               **{k: r["value"] for k, r in result["targets"].items()}}
+        first = not self.rows
+        self.rows.append(row)
+        with open(self.path, "a", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(row), extrasaction="ignore")
+            if first:
+                w.writeheader()
+            w.writerow(row)
+        if self.best is None or result["objective"] < self.best["objective"]:
+            self.best = {"objective": result["objective"], "values": dict(values), "result": result}
+
+
+def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_folder=None, write=False,
+              evaluate_fn=None, show_progress=True, fixed=None, force=False):
+    """Search ``bounds`` ({edge name: (lo, hi)}) for at most ``budget`` evaluations.
+
+    Writes ``history.csv`` (one row per evaluation), ``calibration.json`` (best values, objective,
+    every target's value and band) and ``calibration.toml`` (the best set) into ``out_dir``
+    (refused if they exist there, unless ``force``). ``fixed`` are edge-unit values held constant.
+    With ``write`` the best set becomes ``aircraft_folder/calibration.toml`` and the tables are
+    rebuilt (staged, swapped at the end). Returns the calibration.json dict.
+    """
+    from scipy.optimize import differential_evolution
+
+    from .targets import evaluate
+
+    bounds = parse_bounds(DEFAULT_BOUNDS if bounds is None else bounds)
+    fixed = dict(fixed or {})
+    for n in fixed:
+        _field_of(n)
+    if not (isinstance(budget, int) and budget >= 1):
+        raise CalibrationError(f"budget must be a positive whole number of evaluations, got {budget!r}")
+    from .targets import GLIDE_BANDS, MANOEUVRE_BANDS, TABLE1_BANDS
+
+    check_bands({"manoeuvre": MANOEUVRE_BANDS, "table1": TABLE1_BANDS, "glide": GLIDE_BANDS})
+    out_dir = output_dir(out_dir, OUTPUT_FILES, force=force)
+    (out_dir / "history.csv").unlink(missing_ok=True)
+    evaluate_fn = evaluate if evaluate_fn is None else evaluate_fn
+    names = list(bounds)
+    hist = _History(names, out_dir / "history.csv")
+    bar = _progress(budget, "calibrate") if show_progress else None
+    t0 = time.perf_counter()
+
+    def objective(x):
+        if len(hist.rows) >= budget:
+            raise _Budget
+        values = {**fixed, **{n: float(v) for n, v in zip(names, x)}}
+        result = evaluate_fn(params_from_values(values))
+        hist.add(values, result)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(best=f"{hist.best['objective']:.3g}", last=f"{result['objective']:.3g}")
+        return result["objective"]
+
+    stopped = "budget"
+    try:
+        differential_evolution(objective, [bounds[n] for n in names], seed=seed, popsize=popsize,
+                               maxiter=10**6, tol=0.0, atol=0.0, polish=False, init="latinhypercube",
+                               updating="immediate", workers=1)
+        stopped = "converged"
+    except _Budget:
+        pass
+    finally:
+        if bar is not None:
+            bar.close()
+    best = hist.best
+    search = {"method": "scipy.optimize.differential_evolution (latinhypercube, immediate updating, "
+                        "no polish)", "seed": seed, "budget": budget, "popsize": popsize,
+              "evaluations": len(hist.rows), "stopped": stopped,
+              "wall_time_s": time.perf_counter() - t0,
+              "objective": "sum of squared band violations (band widths), capped at 10 per target",
+              "bounds": bounds}
+    report = {"objective": best["objective"], "parameters": best["values"], "search": search,
+              "targets": best["result"]["targets"], "details": best["result"].get("details", {})}
+    write_json(out_dir / "calibration.json", report)
+    write_calibration_toml(out_dir / CALIBRATION_FILE, best["values"],
+                           {k: v for k, v in search.items() if k not in ("wall_time_s", "stopped")})
+    if write:
+        install(out_dir / CALIBRATION_FILE, aircraft_folder)
+    return report
+
+
+def install(calibration_toml, aircraft_folder=None, progress=print):
+    """Make ``calibration_toml`` the shipped parameter set of the synthetic aircraft and rebuild
+    its tables: everything is built in a staging copy of the folder first and swapped in at the
+    end, so a failure before the swap leaves the shipped folder as it was."""
+    from ..aerodata.processing import build_tables
+    from ..aircraft import resolve_folder
+
+    folder = resolve_folder(aircraft_folder or "wamira_like")
+    read_calibration(calibration_toml)  # validate before touching anything
+    staging = Path(tempfile.mkdtemp(prefix=".calibrate-", dir=folder.parent))
+    try:
+        stage = staging / folder.name
+        shutil.copytree(folder, stage, ignore=shutil.ignore_patterns("raw", "processed", ".raw-*"))
+        shutil.copyfile(calibration_toml, stage / CALIBRATION_FILE)
+        build_tables(stage, force=True, progress=progress)
+        for part in ("raw", "processed"):
+            old = folder / part
+            if old.exists():
+                old.rename(staging / (part + ".old"))
+            (stage / part).rename(old)
+        shutil.copyfile(stage / CALIBRATION_FILE, folder / CALIBRATION_FILE)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    progress(f"installed {calibration_toml} as {folder / CALIBRATION_FILE} and rebuilt the tables")
+    return folder
