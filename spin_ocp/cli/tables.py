@@ -27,7 +27,8 @@ def add_parser(subparsers):
     c.add_argument("--popsize", type=int, default=2, help="population per parameter (default 2)")
     c.add_argument("--param", action="append", default=[], metavar="NAME=LO:HI",
                    help="search this parameter in [LO, HI] (repeatable; replaces the default space; "
-                        "angles as NAME_deg in degrees)")
+                        "angles as NAME_deg in degrees); the search starts from the aircraft's "
+                        "calibration.toml")
     c.add_argument("--out", required=True, metavar="DIR", help="folder for history.csv, calibration.json, "
                    "calibration.toml")
     c.add_argument("--write", action="store_true", help="install the best set as the aircraft's "
@@ -64,9 +65,11 @@ def cmd_calibrate(args):
         raise CalibrationError(f"{folder}: only the synthetic wamira_like tables come from a model that "
                                "can be calibrated")
     bounds = parse_param_args(args.param) or None
+    from ..synthetic.wamira_like import parameters_for
+
     rep = calibrate(args.out, bounds=bounds, budget=args.budget, seed=args.seed, popsize=args.popsize,
                     aircraft_folder=folder, write=args.write, show_progress=not args.no_progress,
-                    force=args.force)
+                    force=args.force, start=parameters_for(folder))
     worst = sorted(rep["targets"].items(), key=lambda kv: -kv[1]["violation"])
     print(f"best objective {rep['objective']:.4g} after {rep['search']['evaluations']} evaluations")
     for name, r in worst:

@@ -50,18 +50,19 @@ OUTPUT_FILES = ("history.csv", "calibration.json", CALIBRATION_FILE)
 #: the declared search space: parameter (edge units: degrees for the model's *_rad fields) ->
 #: (lower, upper). Each is physically motivated (MODEL.md section 10).
 DEFAULT_BOUNDS = {
-    "cn_dip_amp": (-0.5, 0.0),          # post-stall C_N loss of the wing section (autorotation)
-    "cn_dip_start_deg": (17.0, 28.0),   # where it begins (local section angle)
-    "cn_dip_end_deg": (26.0, 45.0),     # where the plateau is regained
-    "cn_dip_width_deg": (2.0, 6.0),     # width of both edges
-    "elevator_tau": (0.50, 0.70),       # elevator power (40-50 % chord elevator)
-    "tail_wake_depth": (0.0, 0.5),      # tailplane dynamic-pressure loss in the stalled wing's wake
-    "tail_wake_alpha_end_deg": (25.0, 45.0),  # body alpha where that wake passes above the tail
-    "rudder_tau": (0.50, 0.70),         # rudder power (45-55 % chord rudder)
-    "fin_shield_alpha_deg": (20.0, 40.0),  # body alpha where the tailplane wake reaches the fin
-    "ct_sep_amp": (0.30, 0.40),         # residual forward chord force: yaw balance of the flat spin
+    "wing_rig_asym_deg": (0.0, 1.2),    # right wing rigged at higher incidence (rigging tolerance)
+    "asym_Cl": (-0.003, 0.003),         # remaining constant rolling-moment asymmetry
+    "tail_wake_depth": (0.3, 0.9),      # tailplane dynamic-pressure loss in the stalled wing's wake
+    "tail_wake_alpha_end_deg": (35.0, 55.0),  # body alpha where that wake passes above the tail
+    "elevator_tau": (0.55, 0.70),       # elevator power (40-50 % chord elevator)
+    "rudder_tau": (0.55, 0.75),         # rudder power (45-55 % chord rudder)
+    "fin_shield_alpha_deg": (30.0, 50.0),  # body alpha where the tailplane wake reaches the fin
+    "fin_shield_depth": (0.2, 0.7),     # dynamic-pressure loss of the shielded lower fin
+    "ct_sep_amp": (0.30, 0.42),         # residual forward chord force: yaw balance of the flat spin
     "fuse_cd_lateral": (0.30, 0.60),    # aft-fuselage cross-flow drag: yaw damping
-    "asym_Cl": (-0.006, 0.0),           # rigging rolling-moment asymmetry (starboard/port difference)
+    "cn_dip_amp": (-0.3, 0.0),          # post-stall C_N loss of the wing section (autorotation)
+    "cn_dip_start_deg": (17.0, 30.0),   # where it begins (local section angle)
+    "cn_dip_end_deg": (28.0, 45.0),     # where the plateau is regained
 }
 
 
@@ -196,14 +197,21 @@ class _History:
             self.best = {"objective": result["objective"], "values": dict(values), "result": result}
 
 
+def edge_value(params, name):
+    """The value of edge-unit parameter ``name`` (degrees for *_deg) in ``params``."""
+    field, fac = _field_of(name)
+    return getattr(params, field) / fac
+
+
 def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_folder=None, write=False,
-              evaluate_fn=None, show_progress=True, fixed=None, force=False):
+              evaluate_fn=None, show_progress=True, fixed=None, force=False, start=None):
     """Search ``bounds`` ({edge name: (lo, hi)}) for at most ``budget`` evaluations.
 
     Writes ``history.csv`` (one row per evaluation), ``calibration.json`` (best values, objective,
     every target's value and band) and ``calibration.toml`` (the best set) into ``out_dir``
     (refused if they exist there, unless ``force``). ``fixed`` are edge-unit values held constant.
-    With ``write`` the best set becomes ``aircraft_folder/calibration.toml`` and the tables are
+    ``start`` (a :class:`StripParameters`, default: the model defaults with ``fixed``) is put in
+    the initial population (clipped into the bounds). With ``write`` the best set becomes ``aircraft_folder/calibration.toml`` and the tables are
     rebuilt (staged, swapped at the end). Returns the calibration.json dict.
     """
     from scipy.optimize import differential_evolution
@@ -238,9 +246,11 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
             bar.set_postfix(best=f"{hist.best['objective']:.3g}", last=f"{result['objective']:.3g}")
         return result["objective"]
 
+    start = params_from_values(fixed) if start is None else start
+    x0 = [min(max(edge_value(start, n), bounds[n][0]), bounds[n][1]) for n in names]
     stopped = "budget"
     try:
-        differential_evolution(objective, [bounds[n] for n in names], seed=seed, popsize=popsize,
+        differential_evolution(objective, [bounds[n] for n in names], seed=seed, popsize=popsize, x0=x0,
                                maxiter=10**6, tol=0.0, atol=0.0, polish=False, init="latinhypercube",
                                updating="immediate", workers=1)
         stopped = "converged"

@@ -71,6 +71,7 @@ class StripParameters:
     dihedral_rad: float = 9.5 * _DEG   # TUNED (8 deg start): spin beta by roll
     incidence_rad: float = 5.0 * _DEG  # root incidence to the body x axis
     washout_rad: float = 2.0 * _DEG    # tip incidence lower by this (linear in span)
+    wing_rig_asym_rad: float = 0.0     # rigging asymmetry: right wing incidence +x/2, left -x/2
     aileron_eta_in: float = 0.50       # aileron inboard end, fraction of semispan
     aileron_eta_out: float = 0.95      # aileron outboard end
     aileron_tau: float = 0.45          # attached-flow effectiveness d(alpha)/d(delta)
@@ -218,7 +219,7 @@ def strip_geometry(params: StripParameters) -> dict:
             r = np.array([x_qc, side * y * 1.0, p.wing_z_m - y * np.tan(G)])
             et = np.array([1.0, 0.0, 0.0])
             en = np.array([0.0, -side * np.sin(G), -np.cos(G)])
-            inc = p.incidence_rad - p.washout_rad * eta_s
+            inc = p.incidence_rad - p.washout_rad * eta_s + 0.5 * side * p.wing_rig_asym_rad
             on_ail = float(p.aileron_eta_in <= eta_s <= p.aileron_eta_out)
             # strip span measured along the dihedral line
             add(r, et, en, chord, w / np.cos(G), inc, _WING, ka=side * on_ail)
