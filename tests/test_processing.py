@@ -145,8 +145,11 @@ def synthetic(tmp_path_factory):
     p0 = wl.default_parameters()
     names = [f.name for f in dataclasses.fields(p0) if f.name.startswith("asym_")]
     # "asym": a deliberately visible asymmetry, whatever the calibrated default is
-    cases = (("default", p0), ("sym", dataclasses.replace(p0, **{n: 0.0 for n in names})),
-             ("asym", dataclasses.replace(p0, **dict(zip(names, (0.004, -0.002, 0.003))))))
+    # "sym": every asymmetry off (constant increments and wing rigging); "asym": only constant
+    # increments, whose measured-minus-mapped signature is exact (2 |asym|)
+    sym = p0.symmetric()
+    cases = (("default", p0), ("sym", sym),
+             ("asym", dataclasses.replace(sym, **dict(zip(names, (0.004, -0.002, 0.003))))))
     for tag, p in cases:
         d = tmp_path_factory.mktemp(f"raw_{tag}")
         _quiet(wl.write_raw_runs, d, params=p)
@@ -210,7 +213,7 @@ def _asym_bound(p, names):
     return 2.0 * max(abs(getattr(p, n)) for n in names) if names else 0.0
 
 
-@pytest.mark.parametrize("tag", ["default", "asym"])
+@pytest.mark.parametrize("tag", ["asym"])
 def test_measured_minus_mapped_is_tied_to_asymmetry(synthetic, tag):
     p, db, rep, G, names = synthetic[tag]
     d = rep["beta_positive_measured_minus_mapped_max_abs"]["de+0_dr+0_beta+10"]
@@ -235,7 +238,7 @@ RECON_BETA0 = [(2, 0, 1), (2, 2, 1), (0, 2, 1), (0, 0, 1)]
 SYM_EXACT = 1e-8  # file rounding (10 significant digits)
 
 
-@pytest.mark.parametrize("tag", ["sym", "default", "asym"])
+@pytest.mark.parametrize("tag", ["sym", "asym"])
 def test_symmetry_identities_of_processed_database(synthetic, tag):
     p, db, rep, G, names = synthetic[tag]
     lat_off = _asym_bound(p, names)  # constant lateral offsets break the odd identity by 2|asym|
@@ -277,7 +280,7 @@ def test_build_tables_refuses_overwrite_and_writes_statement(tmp_path):
     rep = json.loads((folder / "processed" / "processing_report.json").read_text())
     assert rep["statement"].startswith("SYNTHETIC")
     db = load_database(folder / "processed")
-    assert db.base.shape == (3, 3, 3, 10, 11, 6) and db.damping_full
+    assert db.base.shape == (3, 3, 3, len(wl.ALPHA_DEG), len(wl.OMEGA_STAR), 6) and db.damping_full
     with pytest.raises(TableError, match="--force"):
         build_tables(folder, progress=msgs.append)
     _quiet(build_tables, folder, force=True, progress=msgs.append)

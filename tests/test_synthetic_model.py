@@ -161,13 +161,15 @@ def test_vectorised_broadcasting(params):
     a = R(np.array(wamira_like.ALPHA_DEG, float))[:, None]
     om = np.asarray(wamira_like.OMEGA_STAR)[None, :]
     c = rotary_coefficients(params, 0.0, 0.0, 0.0, 0.0, a, om)
-    assert c.shape == (10, 11, 6)
+    assert c.shape == (len(wamira_like.ALPHA_DEG), 11, 6)
     c00 = rotary_coefficients(params, 0.0, 0.0, 0.0, 0.0, a[3, 0], om[0, 7])
     np.testing.assert_allclose(c[3, 7], c00, rtol=0, atol=1e-14)
 
 
 def test_test_matrix_constants():
-    assert wamira_like.ALPHA_DEG == (0, 10, 20, 30, 40, 50, 60, 70, 80, 90)
+    # every 5 deg from 0 to 90: the report's ten angles and one between each pair
+    assert wamira_like.ALPHA_DEG == tuple(range(0, 91, 5))
+    assert set(range(0, 91, 10)) <= set(wamira_like.ALPHA_DEG)
     om = wamira_like.OMEGA_STAR
     assert len(om) == 11 and om[0] == -0.6 and om[-1] == 0.6 and 0.0 in om
     assert tuple(-x for x in reversed(om)) == om  # symmetric about zero
@@ -199,7 +201,8 @@ def test_write_raw_runs(tmp_path, params):
     run = tmp_path / "raw" / "de-25_dr-25_da+00_beta-10.csv"
     rows = _read_csv(run)
     assert list(rows[0].keys()) == list(wamira_like.COLUMNS)
-    assert len(rows) == 110
+    n_grid = len(wamira_like.ALPHA_DEG) * len(wamira_like.OMEGA_STAR)
+    assert len(rows) == n_grid
     # alpha outer loop
     assert [float(r["alpha_deg"]) for r in rows[:11]] == [0.0] * 11
     assert [float(r["omega_star"]) for r in rows[:11]] == list(wamira_like.OMEGA_STAR)
@@ -211,14 +214,14 @@ def test_write_raw_runs(tmp_path, params):
     np.testing.assert_allclose(got, c, rtol=1e-9, atol=1e-12)
     damp = _read_csv(tmp_path / "raw" / "damping.csv")
     assert list(damp[0].keys()) == list(wamira_like.DAMPING_COLUMNS)
-    assert len(damp) == 110
+    assert len(damp) == n_grid
 
 
 def test_full_grid_matches_direct_evaluation(params):
     g = wamira_like.full_grid(params)
-    assert g.shape == (3, 3, 3, 3, 10, 11, 6)
+    assert g.shape == (3, 3, 3, 3, len(wamira_like.ALPHA_DEG), 11, 6)
     c = rotary_coefficients(params, R(23), R(-25), R(-18), R(10), R(70), 0.3)
-    np.testing.assert_allclose(g[2, 0, 0, 2, 7, 7], c, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(g[2, 0, 0, 2, wamira_like.ALPHA_DEG.index(70), 7], c, rtol=1e-12, atol=1e-14)
 
 
 def test_mass_properties_agree_with_aircraft_toml():

@@ -204,7 +204,7 @@ def edge_value(params, name):
 
 
 def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_folder=None, write=False,
-              evaluate_fn=None, show_progress=True, fixed=None, force=False, start=None):
+              evaluate_fn=None, show_progress=True, fixed=None, force=False, start=None, final_fn="default"):
     """Search ``bounds`` ({edge name: (lo, hi)}) for at most ``budget`` evaluations.
 
     Writes ``history.csv`` (one row per evaluation), ``calibration.json`` (best values, objective,
@@ -216,7 +216,7 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     """
     from scipy.optimize import differential_evolution
 
-    from .targets import evaluate
+    from .targets import SEARCH_RTOL, evaluate
 
     bounds = parse_bounds(DEFAULT_BOUNDS if bounds is None else bounds)
     fixed = dict(fixed or {})
@@ -229,7 +229,11 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     check_bands({"manoeuvre": MANOEUVRE_BANDS, "table1": TABLE1_BANDS, "glide": GLIDE_BANDS})
     out_dir = output_dir(out_dir, OUTPUT_FILES, force=force)
     (out_dir / "history.csv").unlink(missing_ok=True)
-    evaluate_fn = evaluate if evaluate_fn is None else evaluate_fn
+    if final_fn == "default":
+        final_fn = evaluate if evaluate_fn is None else None
+    if evaluate_fn is None:
+        def evaluate_fn(params):
+            return evaluate(params, rtol=SEARCH_RTOL, early_stop=True)
     names = list(bounds)
     hist = _History(names, out_dir / "history.csv")
     bar = _progress(budget, "calibrate") if show_progress else None
@@ -266,7 +270,10 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
               "wall_time_s": time.perf_counter() - t0,
               "objective": "sum of squared band violations (band widths), capped at 10 per target",
               "bounds": bounds}
-    report = {"objective": best["objective"], "parameters": best["values"], "search": search,
+    if final_fn is not None:  # the best set once more at full accuracy: the reported values
+        best = {**best, "result": final_fn(params_from_values(best["values"]))}
+    report = {"objective": best["result"]["objective"], "search_objective": best["objective"],
+              "parameters": best["values"], "search": search,
               "targets": best["result"]["targets"], "details": best["result"].get("details", {})}
     write_json(out_dir / "calibration.json", report)
     write_calibration_toml(out_dir / CALIBRATION_FILE, best["values"],

@@ -171,8 +171,8 @@ class StripParameters:
         return dataclasses.replace(self, **changes)
 
     def symmetric(self) -> "StripParameters":
-        """The same aircraft with the asymmetry increments set to zero."""
-        return self.replace(asym_Cy=0.0, asym_Cl=0.0, asym_Cn=0.0)
+        """The same aircraft with the asymmetries (increments and wing rigging) set to zero."""
+        return self.replace(asym_Cy=0.0, asym_Cl=0.0, asym_Cn=0.0, wing_rig_asym_rad=0.0)
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -190,9 +190,9 @@ def table1_values(model):
     return out
 
 
-def fly(aircraft, port=False, problem_file=MANOEUVRE_FILE):
+def fly(aircraft, port=False, problem_file=MANOEUVRE_FILE, rtol=None):
     """Fly the report's manoeuvre (``port``: rudder signs swapped) on ``aircraft``; returns
-    ``(trajectory, summary, metrics)``."""
+    ``(trajectory, summary, metrics)``. ``rtol`` overrides the problem file's tolerance."""
     import tomllib
 
     from ..manoeuvre import parse_manoeuvre, run_manoeuvre
@@ -200,17 +200,25 @@ def fly(aircraft, port=False, problem_file=MANOEUVRE_FILE):
     cfg = tomllib.loads(Path(problem_file).read_text())
     if port:
         cfg = port_problem(cfg)
+    if rtol is not None:
+        cfg["rtol"] = rtol
     problem = parse_manoeuvre(cfg, str(problem_file))
     traj, summary = run_manoeuvre(problem, aircraft=aircraft)
     return traj, summary, manoeuvre_metrics(traj, summary, sign=-1.0 if port else 1.0)
 
 
-def evaluate(params, base="wamira_like", aircraft=None, with_modes=True):
+SEARCH_RTOL = 1e-6  #: integration tolerance during the search (the problem file's 1e-8 for the result)
+
+
+def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=None, early_stop=False):
     """Every target for the strip-model parameter set ``params``.
 
     Returns ``{"objective": float, "targets": {name: {value, lo, hi, violation}}, "wall_time_s",
     "details": {...}}``; the objective is the sum of squared violations (band widths). A manoeuvre
     that fails outright (no stall, a solver error) counts every one of its targets as failed.
+    ``rtol`` overrides the manoeuvre's integration tolerance; with ``early_stop`` a starboard
+    manoeuvre that never reaches alpha 40 deg ends the evaluation (port and Table-1 targets then
+    count as failed), as the search's coarse pass does.
     """
     from ..dynamics import SpinModel
     from ..errors import SpinOcpError
@@ -219,14 +227,17 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True):
     ac = table_aircraft(params, base) if aircraft is None else aircraft
     model = SpinModel(ac)
     targets, details = {}, {}
+    hopeless = False
     for port, prefix in ((False, "stbd."), (True, "port.")):
-        try:
-            _, summary, met = fly(ac, port=port)
-        except (SpinOcpError, RuntimeError) as exc:
-            met = {}
-            details[prefix + "error"] = str(exc)
+        met = {}
+        if not hopeless:
+            try:
+                _, summary, met = fly(ac, port=port, rtol=rtol)
+            except (SpinOcpError, RuntimeError) as exc:
+                details[prefix + "error"] = str(exc)
         targets.update(_score(met, MANOEUVRE_BANDS, prefix))
         details[prefix + "metrics"] = met
+        hopeless = early_stop and met.get("entry_time_to_alpha40_s") is None
     try:
         g = glide_values(model)
     except SpinOcpError as exc:
@@ -234,10 +245,12 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True):
         details["glide.error"] = str(exc)
     targets.update(_score(g, GLIDE_BANDS, "glide."))
     details["glide"] = g
-    if with_modes:
+    if with_modes and not hopeless:
         t1 = table1_values(model)
         targets.update(_score(t1, TABLE1_BANDS, "table1."))
         details["table1"] = t1
+    if with_modes and hopeless:
+        targets.update(_score({}, TABLE1_BANDS, "table1."))
     obj = float(sum(r["violation"] ** 2 for r in targets.values()))
     return {"objective": obj, "targets": targets, "details": details,
             "wall_time_s": time.perf_counter() - t0}
