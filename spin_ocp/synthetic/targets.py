@@ -190,7 +190,7 @@ def table1_values(model):
     return out
 
 
-def fly(aircraft, port=False, problem_file=MANOEUVRE_FILE, rtol=None):
+def fly(aircraft, port=False, problem_file=MANOEUVRE_FILE, rtol=None, max_num_steps=200000):
     """Fly the report's manoeuvre (``port``: rudder signs swapped) on ``aircraft``; returns
     ``(trajectory, summary, metrics)``. ``rtol`` overrides the problem file's tolerance."""
     import tomllib
@@ -203,11 +203,12 @@ def fly(aircraft, port=False, problem_file=MANOEUVRE_FILE, rtol=None):
     if rtol is not None:
         cfg["rtol"] = rtol
     problem = parse_manoeuvre(cfg, str(problem_file))
-    traj, summary = run_manoeuvre(problem, aircraft=aircraft)
+    traj, summary = run_manoeuvre(problem, aircraft=aircraft, max_num_steps=max_num_steps)
     return traj, summary, manoeuvre_metrics(traj, summary, sign=-1.0 if port else 1.0)
 
 
 SEARCH_RTOL = 1e-6  #: integration tolerance during the search (the problem file's 1e-8 for the result)
+SEARCH_MAX_STEPS = 20000  #: CVODES steps per 10 s chunk during the search (a tumbling case gives up)
 
 
 def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=None, early_stop=False):
@@ -232,7 +233,8 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=No
         met = {}
         if not hopeless:
             try:
-                _, summary, met = fly(ac, port=port, rtol=rtol)
+                _, summary, met = fly(ac, port=port, rtol=rtol,
+                                      max_num_steps=SEARCH_MAX_STEPS if early_stop else 200000)
             except (SpinOcpError, RuntimeError) as exc:
                 details[prefix + "error"] = str(exc)
         targets.update(_score(met, MANOEUVRE_BANDS, prefix))
