@@ -155,3 +155,17 @@ def test_glide_trim_90kt(model):
     tr = rectilinear_trim(model, 90 * KT, 10000 * FT, 0.0).to_json()
     for name, (lo, hi) in GLIDE.items():
         assert lo <= tr[name] <= hi, (name, tr[name])
+
+
+def test_port_problem_file_is_the_mirror_of_the_report_manoeuvre():
+    import tomllib
+
+    from spin_ocp.synthetic.targets import MANOEUVRE_FILE, port_problem
+
+    stbd = tomllib.loads(MANOEUVRE_FILE.read_text())
+    port = tomllib.loads((MANOEUVRE_FILE.parent / "hill_martin_manoeuvre_port.toml").read_text())
+    mirrored = port_problem(stbd)
+    assert [e.get("dr_deg") for e in port["events"]] == [e.get("dr_deg") for e in mirrored["events"]]
+    assert [e.get("dr_deg") for e in port["events"]] == [None, 25.0, -25.0, "trim"]
+    for key in ("trim", "stall", "t_final_s", "dt_out_s", "rate_limits"):
+        assert port[key] == stbd[key]

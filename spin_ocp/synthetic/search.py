@@ -45,7 +45,7 @@ __all__ = ["CalibrationError", "DEFAULT_BOUNDS", "parse_bounds", "check_bands", 
            "CALIBRATION_FILE"]
 
 CALIBRATION_FILE = "calibration.toml"
-OUTPUT_FILES = ("history.csv", "calibration.json", CALIBRATION_FILE)
+OUTPUT_FILES = ("history.csv", "calibration.json", CALIBRATION_FILE, "calibration_history.png")
 
 #: the declared search space: parameter (edge units: degrees for the model's *_rad fields) ->
 #: (lower, upper). Each is physically motivated (MODEL.md section 10).
@@ -276,6 +276,11 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
               "parameters": best["values"], "search": search,
               "targets": best["result"]["targets"], "details": best["result"].get("details", {})}
     write_json(out_dir / "calibration.json", report)
+    from ..plots.calibration import plot_history
+
+    plot_history([r["objective"] for r in hist.rows],
+                 {n: r["violation"] for n, r in report["targets"].items()},
+                 out_dir / "calibration_history.png", "SYNTHETIC wamira_like strip model")
     write_calibration_toml(out_dir / CALIBRATION_FILE, best["values"],
                            {k: v for k, v in search.items() if k not in ("wall_time_s", "stopped")})
     if write:
