@@ -121,7 +121,8 @@ def symmetric_model(tmp_path_factory):
     params = wl.default_parameters()
     names = [f.name for f in dataclasses.fields(params) if f.name.startswith("asym_")]
     assert {"asym_Cl", "asym_Cn", "asym_Cy"} <= set(names)
-    params = dataclasses.replace(params, **{n: 0.0 for n in names})
+    params = params.symmetric()  # the increments and the wing rigging asymmetry removed
+    assert all(getattr(params, n) == 0.0 for n in names) and params.wing_rig_asym_rad == 0.0
     with np.errstate(invalid="ignore"):  # the strip model evaluates both branches of np.where
         wl.write_raw_runs(root / "raw", params)
     db, _ = process(root / "raw")

@@ -10,7 +10,7 @@ from spin_ocp.cli import main
 from spin_ocp.errors import AircraftError, ControlLimitError, ProblemFileError
 from spin_ocp.manoeuvre import REPORT_MANOEUVRE, load_manoeuvre, run_manoeuvre
 from spin_ocp.simulate import ControlSchedule
-from spin_ocp.units import DEG, FT
+from spin_ocp.units import DEG, FT, KT
 
 REPO = Path(__file__).resolve().parent.parent
 PROBLEM = REPO / "problems" / "hill_martin_manoeuvre.toml"
@@ -89,7 +89,9 @@ def test_port_spin_gets_anti_spin_and_recovery_times(tmp_path):
 
 
 def test_developed_spin_like_the_report(run):
-    """Bands around the report's run (alpha 48 deg, Omega* 0.36, 2.3 s/turn, ~9000 ft lost, 225 kt)."""
+    """Wide bands around the report's run (alpha 48 deg, Omega* 0.36, 2.3 s/turn, ~9000 ft lost) from
+    the summary; the report's requirement bands, the peak speed among them, are asserted from the
+    time history in tests/test_spin_manoeuvre_bands.py."""
     _, s = run
     assert s["spin_developed"]
     assert 40.0 <= s["spin_alpha_deg"] <= 58.0
@@ -97,7 +99,7 @@ def test_developed_spin_like_the_report(run):
     assert 1.6 <= s["period_s"] <= 3.5
     assert s["recovery_time_s"] <= 8.0
     assert 5000.0 <= s["altitude_lost_ft"] <= 12000.0
-    assert 170.0 <= s["peak_speed_kt"] <= 260.0
+    assert s["peak_speed_kt"] > s["spin_V_mps"] / KT  # the recovery dive is faster than the spin
 
 
 # ------------------------------------------------------------------ schedules

@@ -184,18 +184,23 @@ def test_stable_mode_returns_to_trim_in_simulation(aircraft):
     assert stable, "no stable spin mode at de = dr = -25 deg"
     m = min(stable, key=lambda m: max(e.real for e in m.eigenvalues))  # best damped
     x, u = ca.MX.sym("x", 13), ca.DM(m.u)
-    F = ca.integrator("F", "cvodes", {"x": x, "ode": frozen.f(x, u)}, 0.0, [10.0, 20.0, 30.0],
+    grid = np.arange(0.25, 30.001, 0.25)
+    F = ca.integrator("F", "cvodes", {"x": x, "ode": frozen.f(x, u)}, 0.0, list(grid),
                       {"abstol": 1e-9, "reltol": 1e-9})
     x0 = m.x.copy()
     x0[1] += math.radians(0.5)
     xs = np.asarray(F(x0=x0)["xf"], float)
     dev = np.abs(xs[:6, :] - m.x[:6, None])
-    print("deviation after 10/20/30 s (V, alpha deg, beta deg):",
-          dev[0].round(4), np.degrees(dev[1]).round(4), np.degrees(dev[2]).round(4))
+    first, last = grid <= 10.0, grid >= 20.0
+    print("max deviation in 0-10 s / 20-30 s (V m/s, alpha deg, beta deg):",
+          dev[0][first].max().round(4), dev[0][last].max().round(4),
+          np.degrees(dev[1][first].max()).round(4), np.degrees(dev[1][last].max()).round(4),
+          np.degrees(dev[2][first].max()).round(4), np.degrees(dev[2][last].max()).round(4))
     assert np.max(dev[0]) < 2.0                          # m/s, all along
-    assert np.degrees(dev[1, -1]) < 0.25                  # alpha back within half the kick
     assert np.degrees(np.max(dev[2])) < 2.0
-    assert dev[1, -1] < dev[1, 0] or np.degrees(dev[1, 0]) < 0.05
+    # the oscillation's envelope decays (a lightly damped mode need not be smaller at every sample)
+    assert np.degrees(dev[1][last].max()) < 0.5          # alpha within the kick in the last 10 s
+    assert dev[1][last].max() < dev[1][first].max()
 
 
 @pytest.fixture(scope="module")

@@ -224,9 +224,10 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
         _field_of(n)
     if not (isinstance(budget, int) and budget >= 1):
         raise CalibrationError(f"budget must be a positive whole number of evaluations, got {budget!r}")
-    from .targets import GLIDE_BANDS, MANOEUVRE_BANDS, TABLE1_BANDS
+    from .targets import GLIDE_BANDS, GLIDE_LATERAL_BANDS, MANOEUVRE_BANDS, TABLE1_BANDS
 
-    check_bands({"manoeuvre": MANOEUVRE_BANDS, "table1": TABLE1_BANDS, "glide": GLIDE_BANDS})
+    check_bands({"manoeuvre": MANOEUVRE_BANDS, "table1": TABLE1_BANDS,
+                 "glide": {**GLIDE_BANDS, **GLIDE_LATERAL_BANDS}})
     out_dir = output_dir(out_dir, OUTPUT_FILES, force=force)
     (out_dir / "history.csv").unlink(missing_ok=True)
     if final_fn == "default":

@@ -59,8 +59,11 @@ TABLE1_BANDS = {
     "beta_deg": (-7.0, -3.0), "Rs_m": (0.8, 1.5), "stable": (1.0, 1.0),
 }
 GLIDE_BANDS = {"alpha_deg": (7.0, 9.5), "gamma_deg": (-7.5, -5.5), "de_deg": (-4.0, -1.5)}
+#: the glide's small lateral trims with the report's signs (report: da -1.9, dr +1.8 deg): the
+#: rigging asymmetry of the report's aircraft rolls it to port in the glide
+GLIDE_LATERAL_BANDS = {"da_deg": (-4.0, 0.0), "dr_deg": (0.0, 4.0)}
 #: scale of a violation where a band is one-sided or very narrow (same unit as the band)
-SCALES = {"entry_max_speed_kt": 10.0, "entry_time_to_alpha40_s": 4.0, "recovery_time_s": 1.0,
+SCALES = {"da_deg": 2.0, "dr_deg": 2.0, "entry_max_speed_kt": 10.0, "entry_time_to_alpha40_s": 4.0, "recovery_time_s": 1.0,
           "peak_speed_after_anti_spin_s": 5.0, "max_gamma_after_50s_deg": 10.0,
           "abs_final_gamma_deg": 10.0, "stable": 1.0}
 FAIL = 10.0  #: violation (in band widths) of a target that could not be computed (no spin, no mode);
@@ -246,6 +249,7 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=No
         g = {}
         details["glide.error"] = str(exc)
     targets.update(_score(g, GLIDE_BANDS, "glide."))
+    targets.update(_score(g, GLIDE_LATERAL_BANDS, "glide."))
     details["glide"] = g
     if with_modes and not hopeless:
         t1 = table1_values(model)
