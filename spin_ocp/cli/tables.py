@@ -29,6 +29,8 @@ def add_parser(subparsers):
                    help="search this parameter in [LO, HI] (repeatable; replaces the default space; "
                         "angles as NAME_deg in degrees); the search starts from the aircraft's "
                         "calibration.toml")
+    c.add_argument("--start", metavar="FILE", help="calibration.toml whose [parameters] start the search "
+                   "(default: the aircraft's own calibration.toml)")
     c.add_argument("--out", required=True, metavar="DIR", help="folder for history.csv, calibration.json, "
                    "calibration.toml")
     c.add_argument("--write", action="store_true", help="install the best set as the aircraft's "
@@ -65,11 +67,13 @@ def cmd_calibrate(args):
         raise CalibrationError(f"{folder}: only the synthetic wamira_like tables come from a model that "
                                "can be calibrated")
     bounds = parse_param_args(args.param) or None
+    from ..synthetic.search import params_from_values, read_calibration
     from ..synthetic.wamira_like import parameters_for
 
+    start = params_from_values(read_calibration(args.start)[0]) if args.start else parameters_for(folder)
     rep = calibrate(args.out, bounds=bounds, budget=args.budget, seed=args.seed, popsize=args.popsize,
                     aircraft_folder=folder, write=args.write, show_progress=not args.no_progress,
-                    force=args.force, start=parameters_for(folder))
+                    force=args.force, start=start)
     worst = sorted(rep["targets"].items(), key=lambda kv: -kv[1]["violation"])
     print(f"best objective {rep['objective']:.4g} after {rep['search']['evaluations']} evaluations")
     for name, r in worst:
