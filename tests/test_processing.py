@@ -179,9 +179,14 @@ def test_processing_reproduces_full_grid(synthetic):
     p, db, rep, G, _ = synthetic["default"]
     err = np.abs(db.base - G[:, :, 1])
     neg, pos = err[:, :, :2].reshape(-1, 6).max(axis=0), err[:, :, 2].reshape(-1, 6).max(axis=0)
+    # the beta = +10 blocks are mirror images of beta = -10 ones: they also miss the model's own
+    # asymmetry (constant increments and wing rigging), measured here on the model's full grid as
+    # |C(dr, +beta, Om*) - mirror C(-dr, -beta, -Om*)| at da = 0
+    mirrored = G[:, ::-1, 1, 0, :, ::-1, :] * MIRROR_SIGN
+    asym = np.abs(G[:, :, 1, 2] - mirrored).reshape(-1, 6).max(axis=0)
     for n, c in enumerate(FORCE_MOMENT):
         assert neg[n] < BASE_TOL[c], (c, neg[n])
-        assert pos[n] < BASE_TOL[c] + 2 * abs(getattr(p, f"asym_{c}", 0.0)), (c, pos[n])
+        assert pos[n] < BASE_TOL[c] + asym[n], (c, pos[n], asym[n])
     # exact (file rounding) wherever the block was measured at da = 0 with beta <= 0
     for i, de in enumerate((-25, 0, 23)):
         for j, dr in enumerate((-25, 0, 25)):

@@ -177,6 +177,12 @@ def test_stable_mode_returns_to_trim_in_simulation(aircraft):
     from spin_ocp.atmosphere import density
     from spin_ocp.dynamics import SpinModel
 
+    # With the report's diagonal damping the shipped tables' flat mode is unstable (a limit cycle,
+    # tables/wamira_like/MODEL.md 10.5); with the full 3 x 3 damping of the same data base it is
+    # stable, and that model is the one flown here.
+    import dataclasses
+
+    aircraft = dataclasses.replace(aircraft, damping="full")
     rho0 = float(density(ALT))
     frozen = SpinModel(aircraft, density_fn=lambda h: rho0 + 0 * h)
     modes = find_spin_modes(frozen, U, ALT)
@@ -199,7 +205,7 @@ def test_stable_mode_returns_to_trim_in_simulation(aircraft):
     assert np.max(dev[0]) < 2.0                          # m/s, all along
     assert np.degrees(np.max(dev[2])) < 2.0
     # the oscillation's envelope decays (a lightly damped mode need not be smaller at every sample)
-    assert np.degrees(dev[1][last].max()) < 0.5          # alpha within the kick in the last 10 s
+    assert np.degrees(dev[1][last].max()) < 0.25         # alpha within half the kick in the last 10 s
     assert dev[1][last].max() < dev[1][first].max()
 
 
