@@ -146,3 +146,16 @@ def test_calibration_file_is_validated(tmp_path):
     bad.write_text("[parameters]\nnot_a_field = 1.0\n")
     with pytest.raises(CalibrationError, match="not_a_field"):
         read_calibration(bad)
+
+
+def test_parameters_not_searched_keep_the_start_values(tmp_path):
+    from spin_ocp.synthetic.strip_model import StripParameters
+
+    start = StripParameters().replace(dihedral_rad=math.radians(11.0), cn_dip_amp=-0.1)
+    calls = []
+    calibrate(tmp_path / "o", bounds={"rudder_tau": (0.5, 0.7)}, budget=4, start=start,
+              evaluate_fn=_fake_evaluate(calls), show_progress=False)
+    assert all(p.dihedral_rad == pytest.approx(math.radians(11.0)) and p.cn_dip_amp == -0.1 for p in calls)
+    values, _ = read_calibration(tmp_path / "o" / "calibration.toml")
+    assert values["dihedral_deg"] == pytest.approx(11.0) and values["cn_dip_amp"] == -0.1
+    assert set(values) == {"dihedral_deg", "cn_dip_amp", "rudder_tau"}

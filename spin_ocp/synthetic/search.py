@@ -86,6 +86,11 @@ def _field_of(name):
                            "(angles in degrees as <name>_deg)")
 
 
+def _edge_name(field):
+    """Edge-unit name of a model field (``x_rad`` -> ``x_deg``)."""
+    return field[:-4] + "_deg" if field.endswith("_rad") else field
+
+
 def to_model_value(name, value):
     """(model field name, model value) of an edge-unit parameter."""
     field, fac = _field_of(name)
@@ -240,10 +245,19 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     bar = _progress(budget, "calibrate") if show_progress else None
     t0 = time.perf_counter()
 
+    start = params_from_values(fixed) if start is None else start
+    # parameters not searched keep the start's values: record every field where it differs from
+    # the StripParameters defaults, so calibration.toml is complete
+    defaults = StripParameters()
+    base_values = {_edge_name(f.name): edge_value(start, _edge_name(f.name))
+                   for f in dataclasses.fields(StripParameters)
+                   if f.name not in NOT_SEARCHABLE and not f.name.startswith("n_")
+                   and getattr(start, f.name) != getattr(defaults, f.name)}
+
     def objective(x):
         if len(hist.rows) >= budget:
             raise _Budget
-        values = {**fixed, **{n: float(v) for n, v in zip(names, x)}}
+        values = {**base_values, **fixed, **{n: float(v) for n, v in zip(names, x)}}
         result = evaluate_fn(params_from_values(values))
         hist.add(values, result)
         if bar is not None:
@@ -251,7 +265,6 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
             bar.set_postfix(best=f"{hist.best['objective']:.3g}", last=f"{result['objective']:.3g}")
         return result["objective"]
 
-    start = params_from_values(fixed) if start is None else start
     x0 = [min(max(edge_value(start, n), bounds[n][0]), bounds[n][1]) for n in names]
     stopped = "budget"
     try:
