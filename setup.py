@@ -1,4 +1,5 @@
-"""Build hook: the repository's top-level ``tables/`` becomes package data ``spin_ocp/tables/``.
+"""Build hook: the repository's top-level ``tables/`` and ``problems/`` become package data
+``spin_ocp/tables/`` and ``spin_ocp/problems/``.
 
 ``tables/`` stays the single source of truth in the repository (no second committed copy): the
 wheel's ``build_py`` step copies it into the built package, where
@@ -17,18 +18,20 @@ HERE = Path(__file__).resolve().parent
 
 
 class build_py_with_tables(build_py):
-    """``build_py`` that also copies ``tables/`` to ``<build>/spin_ocp/tables``."""
+    """``build_py`` that also copies ``tables/`` and ``problems/`` into ``<build>/spin_ocp/``."""
 
     def run(self):
         super().run()
         if self.editable_mode:  # editable installs read the repository's tables/ in place
             return
-        src, dst = HERE / "tables", Path(self.build_lib) / "spin_ocp" / "tables"
-        if not (src / "wamira_like" / "aircraft.toml").is_file():
-            raise FileNotFoundError(f"{src}: the shipped aircraft tables are missing; build from a clone or an sdist")
-        if dst.exists():
-            shutil.rmtree(dst)
-        shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        if not (HERE / "tables" / "wamira_like" / "aircraft.toml").is_file():
+            raise FileNotFoundError(f"{HERE / 'tables'}: the shipped aircraft tables are missing; "
+                                    "build from a clone or an sdist")
+        for name in ("tables", "problems"):
+            dst = Path(self.build_lib) / "spin_ocp" / name
+            if dst.exists():
+                shutil.rmtree(dst)
+            shutil.copytree(HERE / name, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
 
 
 setup(cmdclass={"build_py": build_py_with_tables})

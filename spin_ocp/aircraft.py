@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import AircraftError, ControlLimitError
+from .errors import AircraftError, ControlLimitError, InputError
 from .units import DEG
 
 
@@ -28,10 +28,31 @@ def shipped_tables_dir() -> Path:
     source the wheel's copy is built from)."""
     if os.environ.get("SPIN_OCP_TABLES"):
         return Path(os.environ["SPIN_OCP_TABLES"])
-    packaged = Path(str(resources.files("spin_ocp") / "tables"))
+    return shipped_dir("tables")
+
+
+def shipped_dir(name) -> Path:
+    """A folder shipped with spin_ocp (``tables`` or ``problems``): the package data of an
+    installed wheel, else the repository's top-level folder of that name."""
+    packaged = Path(str(resources.files("spin_ocp") / name))
     if packaged.is_dir():
         return packaged
-    return Path(__file__).resolve().parent.parent / "tables"
+    return Path(__file__).resolve().parent.parent / name
+
+
+def find_problem_file(path, option="problem file") -> Path:
+    """``path`` if it is a file; else, for a relative ``problems/...`` path, the shipped copy
+    (so the documented defaults work from any folder and from a wheel). Raises
+    :class:`~spin_ocp.errors.InputError` naming ``option`` when neither exists."""
+    p = Path(path)
+    if p.is_file():
+        return p
+    parts = p.parts
+    if not p.is_absolute() and parts and parts[0] == "problems":
+        shipped = shipped_dir("problems").joinpath(*parts[1:])
+        if shipped.is_file():
+            return shipped
+    raise InputError(f"{option} = {path}: no such file (give the path of an existing TOML file)")
 
 
 #: where the shipped aircraft live (see :func:`shipped_tables_dir`), resolved once at import

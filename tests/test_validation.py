@@ -181,3 +181,11 @@ def test_validation_layer_itself(aircraft):
         check.integer("n", 2.5, 1)
     err = pytest.raises(InputError, check.number, "x", 5, 0, 3).value
     assert (err.name, err.value, err.allowed) == ("x", 5, "[0, 3]")
+
+
+def test_missing_uncertainty_model_is_refused_before_any_work(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["uncertainty", *SPIN, "--model", str(tmp_path / "nosuch.toml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--model" in err[0] and "no such file" in err[0]
+    assert not out.exists()

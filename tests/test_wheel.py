@@ -66,6 +66,8 @@ def test_wheel_carries_the_aircraft(installed):
                      and "__pycache__" not in p.parts)
     packaged = sorted(n[len("spin_ocp/tables/"):] for n in names if n.startswith("spin_ocp/tables/"))
     assert packaged == shipped
+    problems = sorted(p.name for p in (REPO / "problems").glob("*.toml"))
+    assert problems and sorted(n.rsplit("/", 1)[1] for n in names if n.startswith("spin_ocp/problems/")) == problems
 
 
 @pytest.mark.slow
@@ -76,9 +78,10 @@ def test_installed_package_trims_from_another_directory(installed, model):
     work = installed["root"] / "elsewhere"
     work.mkdir()
     where = _run([installed["venv"] / "bin" / "python", "-c",
-                  "import spin_ocp, spin_ocp.aircraft as a; print(spin_ocp.__file__); print(a.TABLES_DIR)"], work)
-    module, tables = (Path(s) for s in where.stdout.split())
-    assert module.is_relative_to(installed["purelib"]) and tables.is_relative_to(installed["purelib"])
+                  "import spin_ocp, spin_ocp.aircraft as a; print(spin_ocp.__file__); print(a.TABLES_DIR); "
+                  "print(a.find_problem_file('problems/uncertainty_default.toml'))"], work)
+    module, tables, problem = (Path(s) for s in where.stdout.split())
+    assert all(p.is_relative_to(installed["purelib"]) for p in (module, tables, problem))
     _run([installed["venv"] / "bin" / "spin-ocp", "trim", "rectilinear", "--aircraft", "wamira_like",
           "--speed-kt", "90", "--altitude-ft", "10000", "--thrust", "0", "--out", "trim"], work)
     got = json.loads((work / "trim" / "summary.json").read_text())

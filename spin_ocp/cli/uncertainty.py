@@ -18,11 +18,10 @@ def add_parser(subparsers):
 
 
 def cmd_uncertainty(args):
-    from pathlib import Path
 
     import numpy as np
 
-    from ..aircraft import load_aircraft, resolve_folder
+    from ..aircraft import find_problem_file, load_aircraft, resolve_folder
     from ..errors import SpinOcpError
     from ..plots.uncertainty import plot_propagation
     from ..results import output_dir, write_csv, write_json
@@ -37,6 +36,7 @@ def cmd_uncertainty(args):
     check.number("--sigma-scale", args.sigma_scale, 0.0, 100.0, open_lo=True)
     ac = load_aircraft(args.aircraft)
     u, h, _ = checked_controls(args, ac)
+    model_file = find_problem_file(args.model, "--model")
     names = ["uncertainty.json", "draws.csv", "propagation.png"]
     out = output_dir(args.out, names, args.force)
     ref = str(resolve_folder(args.aircraft).resolve())
@@ -44,10 +44,6 @@ def cmd_uncertainty(args):
     results, engine = spin_sensitivities(ac, u, h)
     if not results:
         raise SpinOcpError("no spin mode at these controls; nothing to propagate (try spin-ocp spin-modes)")
-    model_file = Path(args.model)
-    repo_default = Path(__file__).resolve().parents[2] / args.model  # the shipped default, from anywhere
-    if not model_file.is_file() and not model_file.is_absolute() and repo_default.is_file():
-        model_file = repo_default
     um = load_uncertainty_model(model_file, engine.tables).scaled(args.sigma_scale)
     sampler = FieldSampler(um, engine.tables)
     sigma1 = [first_order_sigma(sampler, s) for s in results]
