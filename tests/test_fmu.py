@@ -34,6 +34,7 @@ import spin_ocp
 from spin_ocp.dynamics import CONTROL_NAMES, OUTPUT_NAMES, STATE_NAMES
 from spin_ocp.fmu import FmuError, build_fmu
 from spin_ocp.fmu.build import fmi_platform
+from spin_ocp.fmu.check import held_schedule
 from spin_ocp.simulate import ControlSchedule, simulate
 from spin_ocp.units import DEG, FT
 
@@ -96,20 +97,7 @@ def staircase(aircraft, u, t_anti=1.0):
     """The report's anti-spin rudder (dr -25 -> +25 deg at the rate limit from t_anti), sampled
     every DT and held: (ControlSchedule without rate limits, FMPy input signal)."""
     ramp = ControlSchedule.from_events(aircraft, u, [(t_anti, {"dr": 25 * DEG})])
-    t_end = ramp.times[-1]
-    tk = np.arange(round(t_anti / DT), math.ceil(t_end / DT - 1e-9) + 1) * DT
-    times, values, prev = [0.0], [u], u
-    for t in tk:
-        v = ramp.value(t)
-        times += [t, t]
-        values += [prev, v]
-        prev = v
-    sched = ControlSchedule.build(aircraft, times, values, rate_limits=False)
-    sig = np.zeros(len(times), dtype=[("time", float)] + [(n, float) for n in CONTROL_NAMES])
-    sig["time"] = times
-    for j, n in enumerate(CONTROL_NAMES):
-        sig[n] = np.asarray(values)[:, j]
-    return sched, sig
+    return held_schedule(aircraft, ramp, T_FINAL, DT)
 
 
 # ------------------------------------------------------------------------------------ structure

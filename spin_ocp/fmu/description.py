@@ -136,6 +136,20 @@ def _num(v):
     return repr(float(v)) if math.isfinite(v) else "0"
 
 
+def _shared_sections(step):
+    """Unit definitions, log categories and the default experiment: the same in FMI 2.0 and 3.0."""
+    lines = ["  <UnitDefinitions>"]
+    for name, (base, display) in UNIT_DEFINITIONS.items():
+        b = _attrs([(k, v) for k, v in base.items()])
+        disp = "".join(f'<DisplayUnit name="{escape(d)}" factor="{f!r}"/>' for d, f in display)
+        lines.append(f'    <Unit name="{escape(name)}"><BaseUnit{" " + b if b else ""}/>{disp}</Unit>')
+    lines.append("  </UnitDefinitions>")
+    lines.append('  <LogCategories>\n    <Category name="logStatusError" description="errors: bad input, '
+                 'non-finite model values, calls in the wrong state"/>\n  </LogCategories>')
+    lines.append(f'  <DefaultExperiment startTime="0" stopTime="10" tolerance="1e-08" stepSize="{step!r}"/>')
+    return lines
+
+
 def _attrs(pairs):
     return " ".join(f"{k}={quoteattr(str(v))}" for k, v in pairs if v is not None)
 
@@ -161,15 +175,7 @@ def model_description(*, model_identifier, guid, description, copyright, licence
                      'canInterpolateInputs="true" maxOutputDerivativeOrder="0" canGetAndSetFMUstate="false" '
                      f'canSerializeFMUstate="false" providesDirectionalDerivative="{dd}">\n'
                      f"    <SourceFiles>{files}\n    </SourceFiles>\n  </CoSimulation>")
-    lines.append("  <UnitDefinitions>")
-    for name, (base, display) in UNIT_DEFINITIONS.items():
-        b = _attrs([(k, v) for k, v in base.items()])
-        disp = "".join(f'<DisplayUnit name="{escape(d)}" factor="{f!r}"/>' for d, f in display)
-        lines.append(f'    <Unit name="{escape(name)}"><BaseUnit{" " + b if b else ""}/>{disp}</Unit>')
-    lines.append("  </UnitDefinitions>")
-    lines.append('  <LogCategories>\n    <Category name="logStatusError" description="errors: bad input, '
-                 'non-finite model values, calls in the wrong state"/>\n  </LogCategories>')
-    lines.append(f'  <DefaultExperiment startTime="0" stopTime="10" tolerance="1e-08" stepSize="{step!r}"/>')
+    lines += _shared_sections(step)
     lines.append("  <ModelVariables>")
     for v in vs:
         lines.append(_scalar_variable(v))
@@ -262,15 +268,7 @@ def model_description_fmi3(*, model_identifier, guid, description, copyright, li
         lines.append(f'  <CoSimulation modelIdentifier="{model_identifier}" canHandleVariableCommunicationStepSize="true" '
                      'maxOutputDerivativeOrder="0" canGetAndSetFMUState="false" canSerializeFMUState="false" '
                      f'providesDirectionalDerivatives="{dd}" hasEventMode="false"/>')
-    lines.append("  <UnitDefinitions>")
-    for name, (base, display) in UNIT_DEFINITIONS.items():
-        b = _attrs([(k, v) for k, v in base.items()])
-        disp = "".join(f'<DisplayUnit name="{escape(d)}" factor="{f!r}"/>' for d, f in display)
-        lines.append(f'    <Unit name="{escape(name)}"><BaseUnit{" " + b if b else ""}/>{disp}</Unit>')
-    lines.append("  </UnitDefinitions>")
-    lines.append('  <LogCategories>\n    <Category name="logStatusError" description="errors: bad input, '
-                 'non-finite model values, calls in the wrong state"/>\n  </LogCategories>')
-    lines.append(f'  <DefaultExperiment startTime="0" stopTime="10" tolerance="1e-08" stepSize="{step!r}"/>')
+    lines += _shared_sections(step)
     lines.append("  <ModelVariables>")
     for v in sorted(vs, key=lambda v: v.causality != "independent"):
         lines.append(_float64_variable(v))
