@@ -9,6 +9,7 @@ interface: a ``ProcessPoolExecutor`` (default, 2 workers, 'spawn' start) or a Da
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing
 import time
 from dataclasses import dataclass, field
@@ -20,22 +21,42 @@ from ..units import deg2rad, rad2deg
 from .modes import DEFAULT_ALTITUDE_M
 
 
-def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False, allow_outside_travel=False):
-    """One cell (runs in a worker): modes at (de, dr, da) rad as JSON-ready dicts (no CasADi objects).
+def atlas_cells(aircraft_ref, controls, altitude_m, both_signs=False, allow_outside_travel=False):
+    """A batch of cells (runs in a worker): for each (de, dr, da) in ``controls`` (rad), its modes
+    as JSON-ready dicts (no CasADi objects). The model and its mode finder are built once per
+    batch, which costs more than a cell (about 1 s against 0.6 s on the default aircraft).
 
     CasADi's own messages are kept out of the worker's output (:mod:`spin_ocp.solver_output`)."""
     from ..aircraft import load_aircraft
     from ..dynamics import SpinModel
     from ..solver_output import casadi_messages_hidden
-    from .modes import find_spin_modes
+    from .modes import ModeFinder, find_spin_modes
 
     t0 = time.perf_counter()
     model = SpinModel(load_aircraft(aircraft_ref))
-    with casadi_messages_hidden():
-        modes = find_spin_modes(model, [de, dr, da, 0.0], altitude_m, both_signs=both_signs,
-                                allow_outside_travel=allow_outside_travel)
-    return {"de_deg": rad2deg(de), "dr_deg": rad2deg(dr), "da_deg": rad2deg(da),
-            "modes": [m.to_json() for m in modes], "wall_time_s": time.perf_counter() - t0}
+    finder = ModeFinder(model)
+    build_s, out = time.perf_counter() - t0, []
+    for de, dr, da in controls:
+        t0 = time.perf_counter()
+        with casadi_messages_hidden():
+            modes = find_spin_modes(model, [de, dr, da, 0.0], altitude_m, both_signs=both_signs, finder=finder,
+                                    allow_outside_travel=allow_outside_travel)
+        out.append({"de_deg": rad2deg(de), "dr_deg": rad2deg(dr), "da_deg": rad2deg(da),
+                    "modes": [m.to_json() for m in modes], "wall_time_s": time.perf_counter() - t0 + build_s})
+        build_s = 0.0  # the first cell of a batch carries the build
+    return out
+
+
+def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False, allow_outside_travel=False):
+    """One cell: :func:`atlas_cells` of a batch of one (a dict)."""
+    return atlas_cells(aircraft_ref, [(de, dr, da)], altitude_m, both_signs, allow_outside_travel)[0]
+
+
+def batches(keys, workers, largest=8):
+    """``keys`` split into batches for ``workers``: about two per worker (each batch builds the
+    model once), at most ``largest`` cells each (so the progress bar moves)."""
+    size = max(1, min(largest, math.ceil(len(keys) / (2 * workers))))
+    return [keys[i:i + size] for i in range(0, len(keys), size)]
 
 
 @dataclass
@@ -122,17 +143,20 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTI
         executor, closer = make_executor(scheduler, workers)
     try:
         keys = [(i, j) for i in range(len(de_deg)) for j in range(len(dr_deg))]
-        futs = {executor.submit(atlas_cell, str(aircraft_ref), deg2rad(de_deg[i]), deg2rad(dr_deg[j]),
-                                deg2rad(float(da_deg)), float(altitude_m), both_signs,
-                                allow_outside_travel): (i, j) for i, j in keys}
+        futs = {executor.submit(atlas_cells, str(aircraft_ref),
+                                [(deg2rad(de_deg[i]), deg2rad(dr_deg[j]), deg2rad(float(da_deg))) for i, j in batch],
+                                float(altitude_m), both_signs, allow_outside_travel): batch
+                for batch in batches(keys, workers)}
         done = {}
-        bar = progress_bar(cf.as_completed(futs), total=len(keys), desc="atlas cells", unit="cell")
-        for n, fut in enumerate(bar, 1):
-            done[futs[fut]] = res = fut.result()
-            if progress:
-                st = sum(m["stable"] for m in res["modes"])
-                bar.echo(progress, f"[{n}/{len(keys)}] de {res['de_deg']:+.1f} dr {res['dr_deg']:+.1f} deg: "
-                         f"{len(res['modes'])} mode(s), {st} stable ({res['wall_time_s']:.1f} s)")
+        bar = progress_bar(total=len(keys), desc="atlas cells", unit="cell")
+        for fut in cf.as_completed(futs):
+            for key, res in zip(futs[fut], fut.result()):
+                done[key] = res
+                bar.update(1)
+                if progress:
+                    st = sum(m["stable"] for m in res["modes"])
+                    bar.echo(progress, f"[{len(done)}/{len(keys)}] de {res['de_deg']:+.1f} dr {res['dr_deg']:+.1f} deg: "
+                             f"{len(res['modes'])} mode(s), {st} stable ({res['wall_time_s']:.1f} s)")
         bar.close()
     finally:
         if own and closer:

@@ -22,10 +22,10 @@ from ..errors import ConvergenceError
 from ..progress import progress as progress_bar
 from ..units import rad2deg
 from .modes import Z_SCALE, ModeFinder, _same
-from .trim import spin_mode_from_z
 
 PARAM_INDEX = {"de": 0, "dr": 1, "da": 2}
 _SCALE = np.append(Z_SCALE, 1.0)  #: scale of w = (z, mu)
+_UNIT = np.eye(4)  #: control directions: row k is the direction of control k
 _ON_BRANCH_TOL = 1e-4  #: scaled distance below which a mode lies on a computed branch
 
 
@@ -63,8 +63,8 @@ def _eval(finder, ws, u, h, k):
     w = ws * _SCALE
     uu = u.copy()
     uu[k] = w[6]
-    F, Jz, Ju = (np.asarray(a, float) for a in finder.trimmer.jacobian(w[:6], uu, h))
-    J = np.hstack([Jz * _SCALE[:6], Ju[:, k:k + 1]])
+    F, Jz, Jmu = (np.asarray(a, float) for a in finder.trimmer.jacobian_along(w[:6], uu, h, _UNIT[k]))
+    J = np.hstack([Jz * _SCALE[:6], Jmu])
     return F.ravel(), J
 
 
@@ -109,14 +109,14 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
     direction = np.sign(mu_end - mu0) or 1.0
     if t[6] * direction < 0:
         t = -t
-    pts, ts = [w.copy()], [t.copy()]
+    pts, ts, resn = [w.copy()], [t.copy()], [res]  # resn: scaled residual norm at each point
     h = step
     stop = f"reached max_points = {max_points}"
     while len(pts) < max_points:
         wp = pts[-1] + h * ts[-1]
         wn, ok = wp.copy(), False
         for it in range(12):
-            F, J = _eval(finder, wn, u, altitude_m, k)
+            F, J = _eval(finder, wn, u, altitude_m, k)  # at wn: reused below when wn is accepted
             G = np.append(F, ts[-1] @ (wn - wp))
             if np.linalg.norm(G) < 1e-12:
                 ok = True
@@ -127,7 +127,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             except np.linalg.LinAlgError:
                 break
         if not ok:
-            F, _ = _eval(finder, wn, u, altitude_m, k)
+            F, J = _eval(finder, wn, u, altitude_m, k)
             ok = np.linalg.norm(F) < 1e-10
         if not ok or np.linalg.norm(wn - pts[-1]) > 3 * h:
             h /= 2
@@ -139,8 +139,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
         if np.any(zf < lo) or np.any(zf > hi):
             stop = "left the physical box (V, alpha, beta, Omega, theta, phi)"
             break
-        _, J = _eval(finder, wn, u, altitude_m, k)
-        t = _tangent(J, ts[-1])
+        t = _tangent(J, ts[-1])  # J is the Jacobian at wn (the corrector's last evaluation)
         # stop at mu_end or at the control range: place the last point on it (corrector at fixed mu)
         target = None
         for cand, why in ((mu_end, "reached the end value"), (mu_lo, "reached the control range"),
@@ -161,6 +160,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             if rr < 1e-9 and np.linalg.norm(zz / _SCALE[:6] - zt) < 3 * h:
                 pts.append(np.append(zz / _SCALE[:6], mu_end_))
                 ts.append(t)
+                resn.append(rr)
                 break
             h /= 2  # the end point did not converge from the interpolated guess: approach it closer
             if h < min_step:
@@ -169,21 +169,21 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             continue
         pts.append(wn)
         ts.append(t)
+        resn.append(float(np.linalg.norm(F)))
         if progress:
             progress(len(pts), wn[6], zf[1])
         h = min(h * (1.5 if it <= 3 else 1.0), max_step)
     W = np.array(pts) * _SCALE
     mus, Z = W[:, 6], W[:, :6]
     b = model.aircraft.geometry.b_m
-    eigs, stable, maxre, resn = [], [], [], []
+    eigs, stable, maxre = [], [], []
     for zi, mi in zip(Z, mus):
         uu = u.copy()
         uu[k] = mi
-        mode = finder.stability(spin_mode_from_z(model, zi, uu, altitude_m))
-        eigs.append(mode.eigenvalues)
-        stable.append(mode.stable)
-        maxre.append(float(np.max(mode.eigenvalues.real)))
-        resn.append(float(np.linalg.norm(np.asarray(finder.trimmer.residual(zi, uu, altitude_m)))))
+        ev = finder.eigenvalues(zi, uu, altitude_m)
+        eigs.append(ev)
+        stable.append(bool(np.max(ev.real) < 0.0))
+        maxre.append(float(np.max(ev.real)))
     T = np.array(ts)
     turning = []
     for i in range(1, len(T)):

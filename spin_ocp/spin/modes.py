@@ -26,7 +26,13 @@ import numpy as np
 from ..frames import quaternion_from_euler
 from ..units import DEG, G0, deg2rad, ft2m, rad2deg
 from .phase1 import CoefficientEvaluator, SpinConstants, lift_drag, phase1
-from .trim import RESIDUAL_TOL, SpinTrimmer, pro_spin_sign, spin_mode_from_z
+from .trim import (
+    RESIDUAL_TOL,
+    SpinTrimmer,
+    pro_spin_sign,
+    spin_axis_body,
+    spin_mode_from_z,
+)
 
 DEFAULT_ALTITUDE_M = ft2m(10000.0)  #: 10 000 ft, the report's spin altitude
 
@@ -67,15 +73,25 @@ class ModeFinder:
 
     def __init__(self, model, ipopt_options=None, compile=None):
         self.model = model
-        self.trimmer = SpinTrimmer(model, ipopt_options, compile=compile)
-        self.f8 = reduced_dynamics(model)
+        self.trimmer = SpinTrimmer(model, ipopt_options, compile=compile, extra=[reduced_dynamics(model)])
+        self.f8 = self.trimmer.functions["f8"]  # compiled with the trim's library when it is
+
+    def _sorted_eigenvalues(self, y, u, altitude_m):
+        _, A = self.f8(y, u, altitude_m)
+        ev = np.linalg.eigvals(np.asarray(A, float))
+        return np.array(sorted(ev, key=lambda e: (-e.real, e.imag)))
+
+    def eigenvalues(self, z, u, altitude_m):
+        """Eigenvalues of the 8-state dynamics at the spin trim z = (V, alpha, beta, Omega, theta, phi),
+        sorted by decreasing real part."""
+        V, al, be, Om, th, ph = (float(v) for v in z)
+        w = Om * np.array(spin_axis_body(th, ph, np))
+        return self._sorted_eigenvalues(np.array([V, al, be, *w, th, ph]), u, altitude_m)
 
     def stability(self, mode):
         """Fill ``mode.eigenvalues``, ``mode.stable``, ``mode.modes_info`` (returns the mode)."""
         y = np.array([mode.V, mode.alpha, mode.beta, mode.p, mode.q, mode.r, mode.theta, mode.phi])
-        ydot, A = (np.asarray(a, float) for a in self.f8(y, mode.u, mode.altitude_m))
-        ev = np.linalg.eigvals(A)
-        mode.eigenvalues = np.array(sorted(ev, key=lambda e: (-e.real, e.imag)))
+        ev = mode.eigenvalues = self._sorted_eigenvalues(y, mode.u, mode.altitude_m)
         mode.stable = bool(np.max(ev.real) < 0.0)
         mode.modes_info = eigen_summary(ev)
         return mode
@@ -166,7 +182,7 @@ def format_modes(modes):
         mr = max(e.real for e in m.eigenvalues) if len(m.eigenvalues) else float("nan")
         lines.append(f"{rad2deg(m.alpha):7.2f} {m.omega_star:6.3f} {m.V:6.1f} {rad2deg(m.beta):6.2f} "
                      f"{m.Rs:6.2f} {rad2deg(m.theta):7.2f} {rad2deg(m.phi):6.2f} {m.period:6.2f} "
-                     f"{str(m.stable):>6} {mr:8.3f} {m.residual_norm:8.1e}")
+                     f"{m.stable!s:>6} {mr:8.3f} {m.residual_norm:8.1e}")
     return "\n".join(lines)
 
 

@@ -77,20 +77,26 @@ def spin_residual_function(model) -> ca.Function:
 class SpinTrimmer:
     """CasADi objects of the spin trim of one model (built once, reused over many solves).
 
-    Holds the residual Function, its Jacobian and one Ipopt solver (controls and altitude are its
-    parameters, the sign of Omega is set by the bounds), compiled from cached C when ``compile``
-    allows (:func:`spin_ocp.compiled.build_nlpsol`). Build one per model and process; never
-    pickle it (CasADi Functions do not travel between processes).
+    Holds the residual Function, its Jacobians and one Ipopt solver (controls and altitude are
+    its parameters, the sign of Omega is set by the bounds), compiled from cached C when
+    ``compile`` allows (:func:`spin_ocp.compiled.build_nlpsol`). ``extra`` Functions (e.g. the
+    stability Jacobian of :class:`~spin_ocp.spin.modes.ModeFinder`) go into the same library and
+    come back in ``functions`` by name. Build one per model and process; never pickle it (CasADi
+    Functions do not travel between processes).
     """
 
-    def __init__(self, model, ipopt_options=None, compile=None):
+    def __init__(self, model, ipopt_options=None, compile=None, extra=()):
         from ..compiled import build_nlpsol
 
         self.model = model
-        self.residual = spin_residual_function(model)
+        residual = spin_residual_function(model)
         z, u, h = ca.MX.sym("z", 6), ca.MX.sym("u", 4), ca.MX.sym("h", 1)
-        r = self.residual(z, u, h)
-        self.jacobian = ca.Function("spin_residual_jac", [z, u, h], [r, ca.jacobian(r, z), ca.jacobian(r, u)])
+        r = residual(z, u, h)
+        jz = ca.jacobian(r, z)
+        jacobian = ca.Function("spin_residual_jac", [z, u, h], [r, jz, ca.jacobian(r, u)])
+        newton_step = ca.Function("spin_residual_newton", [z, u, h], [r, jz])
+        e = ca.MX.sym("e", 4)  # a control direction: continuation needs dres/du along one control only
+        jac_along = ca.Function("spin_residual_jac_along", [z, u, h, e], [r, jz, ca.jtimes(r, u, e)])
         p = ca.vertcat(u, h)
         nlp = {"x": z, "p": p, "f": 0.0 * z[0], "g": r}
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -99,11 +105,15 @@ class SpinTrimmer:
                 "error_on_fail": False}
         opts.update(ipopt_options or {})
         self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile, auto_compiles=False,
-                                  extra=[self.residual, self.jacobian])
+                                  extra=[residual, jacobian, newton_step, jac_along, *extra])
         self.solver = self.build.solver
-        # the Newton polish and continuation call these: compiled with the solver when it is
-        self.residual = self.build.functions["spin_residual"]
-        self.jacobian = self.build.functions["spin_residual_jac"]
+        #: name -> Function, compiled with the solver when it is (Newton polish, continuation, extra)
+        self.functions = self.build.functions
+        self.residual = self.functions["spin_residual"]
+        self.jacobian = self.functions["spin_residual_jac"]
+        self._newton_step = self.functions["spin_residual_newton"]
+        #: (z, u, h, e) -> (res, dres/dz, dres/du @ e): the Jacobian along one control direction e
+        self.jacobian_along = self.functions["spin_residual_jac_along"]
 
     def bounds(self, sign):
         """Box of (V, alpha, beta, Omega, theta, phi) for a spin of the given sign of Omega."""
@@ -120,19 +130,19 @@ class SpinTrimmer:
         first step that does not decrease the residual (that step is rejected and not counted).
         """
         z = np.array(z, float)
-        r = np.asarray(self.jacobian(z, u, h)[0], float).ravel()
-        n = 0
+        u, h = ca.DM(np.asarray(u, float)), ca.DM(float(np.asarray(h, float).ravel()[0]))
+        r, J = (np.asarray(a, float) for a in self._newton_step(z, u, h))
+        r, n = r.ravel(), 0
         while n < max_steps and np.linalg.norm(r) > _POLISH_TOL:
-            r_, J, _ = (np.asarray(a, float) for a in self.jacobian(z, u, h))
             try:
-                dz = np.linalg.solve(J, -r_.ravel())
+                dz = np.linalg.solve(J, -r)
             except np.linalg.LinAlgError:
                 break
             z_new = z + dz
-            r_new = np.asarray(self.residual(z_new, u, h), float).ravel()
+            r_new, J_new = (np.asarray(a, float) for a in self._newton_step(z_new, u, h))
             if np.linalg.norm(r_new) >= np.linalg.norm(r):
                 break  # rejected: not an iteration
-            z, r = z_new, r_new
+            z, r, J = z_new, r_new.ravel(), J_new
             n += 1
         return z, float(np.linalg.norm(r)), n
 
