@@ -41,6 +41,30 @@ def test_branch_points_are_trims_and_match_pointwise_trims(model, finder, flat_b
         assert np.allclose(mode.z, br.z[i], atol=1e-7), f"point {i}: pointwise trim left the branch"
 
 
+def test_branch_records_the_residual_and_eigenvalues_at_its_points(model, finder, flat_branch):
+    """The residual stored per point (the corrector's last evaluation) and the eigenvalues equal a
+    fresh evaluation at the point (residual Function; stability of the SpinMode built from it)."""
+    from spin_ocp.spin.trim import spin_mode_from_z
+
+    br = flat_branch
+    for i in np.linspace(0, len(br.mu) - 1, 5).astype(int):
+        u = U.copy()
+        u[1] = br.mu[i]
+        fresh = float(np.linalg.norm(np.asarray(finder.trimmer.residual(br.z[i], u, ALT), float)))
+        assert br.residual_norm[i] == pytest.approx(fresh, abs=1e-14)
+        mode = finder.stability(spin_mode_from_z(model, br.z[i], u, ALT))
+        assert np.allclose(np.sort_complex(mode.eigenvalues), np.sort_complex(br.eigenvalues[i]), atol=1e-12)
+
+
+def test_jacobian_along_a_control_is_the_full_jacobian_times_the_direction(finder, flat_branch):
+    br = flat_branch
+    z, u, e = br.z[len(br.mu) // 2], U.copy(), np.array([0.3, -1.0, 0.5, 1e-3])
+    r, jz, ju = (np.asarray(a, float) for a in finder.trimmer.jacobian(z, u, ALT))
+    r2, jz2, jdir = (np.asarray(a, float) for a in finder.trimmer.jacobian_along(z, u, ALT, e))
+    assert np.array_equal(r, r2) and np.allclose(jz, jz2, rtol=1e-13, atol=1e-15)
+    assert np.allclose(jdir.ravel(), ju @ e, rtol=1e-12, atol=1e-15)
+
+
 def test_turning_point_is_a_fold(model, finder, flat_branch):
     """At a turning point d(dr)/ds changes sign and det(F_z) changes sign (a simple fold)."""
     br = flat_branch
@@ -109,3 +133,28 @@ def test_atlas_dask_matches_process_pool():
             assert ma["stable"] == mb["stable"]
     n, ns, alpha = ref.grids()
     assert n[0, 0] >= 1  # full pro-spin rudder spins
+
+
+def test_atlas_batches_cover_every_cell_once_in_order():
+    from spin_ocp.spin.atlas import batches
+
+    for n, workers in ((16, 2), (1, 2), (7, 3), (100, 2)):
+        keys = list(range(n))
+        b = batches(keys, workers)
+        assert [k for batch in b for k in batch] == keys
+        assert max(len(x) for x in b) <= 8
+        assert len(b) >= min(n, workers)  # no worker idles while another has two batches
+
+
+def test_atlas_batch_reusing_one_model_equals_cells_built_alone():
+    """A batch builds the model and mode finder once; its cells equal cells built one by one."""
+    from spin_ocp.spin.atlas import atlas_cell, atlas_cells
+
+    controls = [(math.radians(-25), math.radians(-25), 0.0), (math.radians(0), math.radians(-15), 0.0)]
+    batch = atlas_cells("wamira_like", controls, ALT)
+    for ctrl, b in zip(controls, batch):
+        alone = atlas_cell("wamira_like", *ctrl, ALT)
+        assert len(alone["modes"]) == len(b["modes"])
+        for ma, mb in zip(alone["modes"], b["modes"]):
+            assert ma["alpha_deg"] == pytest.approx(mb["alpha_deg"], abs=1e-9)
+            assert ma["stable"] == mb["stable"]
