@@ -257,21 +257,29 @@ def test_compiled_recovery_equals_vm(cache, quick_flags, aircraft):
 @needs_cc
 @pytest.mark.slow
 def test_compiled_spin_trim_and_its_newton_functions_equal_vm(cache, quick_flags, model):
-    """The spin trim's solver, residual and Jacobian (one library) give the VM's spin mode."""
-    from spin_ocp.spin.trim import SpinTrimmer
+    """The spin trim's solver, residual, Jacobians and the mode finder's stability Jacobian (one
+    library) give the VM's spin mode, values and eigenvalues."""
+    from spin_ocp.spin.modes import ModeFinder
+    from spin_ocp.spin.trim import spin_mode_from_z
     from spin_ocp.units import DEG
 
     u = np.array([-25 * DEG, -25 * DEG, 0.0, 0.0])
     guess = np.array([45.7, 48.7 * DEG, -5.3 * DEG, 2.75, -41 * DEG, -1.6 * DEG])
-    vm, c = SpinTrimmer(model, compile=False), SpinTrimmer(model, compile=True)
+    fvm, fc = ModeFinder(model, compile=False), ModeFinder(model, compile=True)
+    vm, c = fvm.trimmer, fc.trimmer
     assert c.build.compiled and not vm.build.compiled
     zv = vm.solve(u, 3048.0, guess)[0]
     zc = c.solve(u, 3048.0, guess)[0]
     assert np.allclose(zc, zv, rtol=1e-9, atol=1e-12)
-    for fv, fc in ((vm.residual, c.residual), (vm.jacobian, c.jacobian)):
-        a, b = fv(zv * 1.01, u, 3048.0), fc(zv * 1.01, u, 3048.0)
+    z1, e = zv * 1.01, np.array([0.0, 1.0, 0.0, 0.0])
+    for fv, fcc, args in ((vm.residual, c.residual, (z1, u, 3048.0)), (vm.jacobian, c.jacobian, (z1, u, 3048.0)),
+                          (vm.jacobian_along, c.jacobian_along, (z1, u, 3048.0, e))):
+        a, b = fv(*args), fcc(*args)
         for x, y in zip(a if isinstance(a, (list, tuple)) else [a], b if isinstance(b, (list, tuple)) else [b]):
             assert np.allclose(np.asarray(y), np.asarray(x), rtol=1e-12, atol=1e-14)
+    mv = fvm.stability(spin_mode_from_z(model, zv, u, 3048.0))
+    mc = fc.stability(spin_mode_from_z(model, zv, u, 3048.0))
+    assert np.allclose(mc.eigenvalues, mv.eigenvalues, rtol=1e-10, atol=1e-12) and mc.stable == mv.stable
 
 
 @needs_cc
@@ -290,10 +298,15 @@ def test_cli_cache_list_and_clear(cache, capsys):
     assert cc.list_entries() == [] and not (cache / b.key).exists()
 
 
-def test_recover_cli_has_no_compile_flag():
+@pytest.mark.parametrize("argv", [["recover", "problems/recovery_min_altitude.toml"], ["spin-modes"], ["continuation"],
+                                  ["atlas"], ["trim", "rectilinear", "--speed-kt", "90", "--altitude-ft", "10000"]])
+def test_solver_commands_take_compile_and_no_compile(argv):
+    """--compile / --no-compile set the compile setting; neither leaves it to the library default."""
     from spin_ocp.cli import build_parser
 
-    args = build_parser().parse_args(["recover", "problems/recovery_min_altitude.toml", "--out", "x", "--no-compile"])
-    assert args.no_compile is True
-    args = build_parser().parse_args(["recover", "problems/recovery_min_altitude.toml", "--out", "x"])
-    assert args.no_compile is False
+    parser = build_parser()
+    assert parser.parse_args(argv + ["--out", "x", "--no-compile"]).compile is False
+    assert parser.parse_args(argv + ["--out", "x", "--compile"]).compile is True
+    assert parser.parse_args(argv + ["--out", "x"]).compile is None
+    with pytest.raises(SystemExit):
+        parser.parse_args(argv + ["--out", "x", "--compile", "--no-compile"])

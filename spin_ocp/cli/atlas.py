@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_control_args, add_travel_arg, note_outside_travel, say
+from .common import add_compile_args, add_control_args, add_travel_arg, note_outside_travel, say
 
 
 def add_parser(subparsers):
@@ -11,6 +11,7 @@ def add_parser(subparsers):
     p.add_argument("--workers", type=int, default=2, help="local worker processes")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
     add_travel_arg(p)
+    add_compile_args(p, "the virtual machine; with --compile every worker loads the library this process compiles")
     p.set_defaults(func=cmd_atlas)
     return p
 
@@ -35,7 +36,8 @@ def cmd_atlas(args):
           flush=True)
     note_outside_travel(notes)
     atlas = spin_atlas(ref, args.de, args.dr, args.da, h, workers=args.workers, scheduler=args.scheduler,
-                       progress=say(args), allow_outside_travel=args.allow_outside_travel)
+                       progress=say(args), allow_outside_travel=args.allow_outside_travel,
+                       compile=args.compile)
     data = atlas.to_json()
     data.update({"aircraft": ac.name, "data": plot_label(ac), "data_statement": ac.data_statement,
                  "outside_travel": notes, "altitude_ft": args.altitude_ft})

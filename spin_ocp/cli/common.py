@@ -55,6 +55,19 @@ def note_outside_travel(notes):
         print(f"NOTE: {n} (accepted with --allow-outside-travel; the tables are extrapolated there)")
 
 
+def add_compile_args(parser, default_says="the virtual machine (compiling a trim does not pay for one run)"):
+    """Add ``--compile`` / ``--no-compile``: the NLPs and their Functions from compiled, cached C
+    (:mod:`spin_ocp.compiled`) or on CasADi's virtual machine; neither: ``args.compile`` is None,
+    the library's default (``$SPIN_OCP_COMPILE``, else "auto": ``default_says``)."""
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument("--compile", dest="compile", action="store_const", const=True, default=None,
+                   help="run the solvers from compiled C, cached on disk (the first run compiles; "
+                        f"default: {default_says})")
+    g.add_argument("--no-compile", dest="compile", action="store_const", const=False,
+                   help="run the solvers on CasADi's virtual machine")
+    return parser
+
+
 def add_pool_args(parser):
     """Add ``--workers N`` (local processes, 0: this process) and ``--scheduler ADDRESS`` (Dask)."""
     parser.add_argument("--workers", type=int, default=2, help="local worker processes (0: this process)")

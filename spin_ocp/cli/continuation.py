@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_control_args, add_travel_arg, checked_controls, note_outside_travel, say
+from .common import add_compile_args, add_control_args, add_travel_arg, checked_controls, note_outside_travel, say
 
 
 def add_parser(subparsers):
@@ -12,6 +12,7 @@ def add_parser(subparsers):
     p.add_argument("--from", dest="start", type=float, default=None, help="start value of the control, deg")
     p.add_argument("--to", dest="end", type=float, default=0.0, help="end value of the control, deg")
     add_travel_arg(p)
+    add_compile_args(p)
     p.set_defaults(func=cmd_continuation)
     return p
 
@@ -37,7 +38,7 @@ def cmd_continuation(args):
     names = ["continuation.json", "continuation.png"]
     out = output_dir(args.out, names, args.force)
     model = SpinModel(ac)
-    finder = ModeFinder(model, VERBOSE_IPOPT if args.verbose else None)
+    finder = ModeFinder(model, VERBOSE_IPOPT if args.verbose else None, compile=args.compile)
     modes = find_spin_modes(model, u, h, finder=finder, allow_outside_travel=args.allow_outside_travel)
     print(f"{plot_label(ac)}\ndata: {ac.data_statement}")
     note_outside_travel(notes)

@@ -1,8 +1,8 @@
-"""``spin-ocp recover PROBLEM.toml --out DIR [--force] [--N N] [--no-compile] [--quiet] [--verbose]``: optimal spin recovery."""
+"""``spin-ocp recover PROBLEM.toml --out DIR [--force] [--N N] [--compile | --no-compile] [--quiet] [--verbose]``: optimal spin recovery."""
 
 from __future__ import annotations
 
-from .common import say
+from .common import add_compile_args, say
 
 OUTPUTS = ("summary.json", "controls.csv", "trajectory.csv", "recovery_controls_states.png",
            "recovery_flightpath_3d.png")
@@ -16,8 +16,7 @@ def add_parser(subparsers):
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.add_argument("--N", type=int, default=None, help="number of shooting intervals (overrides the file)")
     p.add_argument("--ipopt-output", action="store_true", help="print Ipopt's iteration lines")
-    p.add_argument("--no-compile", action="store_true",
-                   help="solve on CasADi's virtual machine instead of compiled, cached C")
+    add_compile_args(p, "compiled when a C compiler is found, else the virtual machine with a message")
     p.set_defaults(func=cmd_recover)
     return p
 
@@ -44,8 +43,8 @@ def cmd_recover(args):
         problem = problem.with_options(N=check.integer("--N", args.N, 4))
     if args.ipopt_output or args.verbose:
         problem = problem.with_options(print_level=5)
-    if args.no_compile:
-        problem = problem.with_options(compile=False)
+    if args.compile is not None:  # the command line wins over the problem file's [transcription] compile
+        problem = problem.with_options(compile=args.compile)
     out = output_dir(args.out, OUTPUTS, args.force)
     res = solve_recovery(problem, progress=say(args))
     write_json(out / "summary.json", res.summary())

@@ -3,7 +3,7 @@ aircraft that declares it, at the report's Table-1 controls) the comparison with
 
 from __future__ import annotations
 
-from .common import add_control_args, add_travel_arg, checked_controls, note_outside_travel
+from .common import add_compile_args, add_control_args, add_travel_arg, checked_controls, note_outside_travel
 
 VERBOSE_IPOPT = {"ipopt.print_level": 5}  #: solver options behind --verbose
 
@@ -14,6 +14,7 @@ def add_parser(subparsers):
     p.add_argument("--thrust-N", dest="thrust_N", type=float, default=0.0, help="thrust, N")
     p.add_argument("--both-signs", action="store_true", help="also search spins against the rudder")
     add_travel_arg(p)
+    add_compile_args(p)
     p.set_defaults(func=cmd_spin_modes)
     return p
 
@@ -36,7 +37,7 @@ def cmd_spin_modes(args):
     names += ["table1.json", "table1.md"] if table1 else []
     out = output_dir(args.out, names, args.force)
     model = SpinModel(ac)
-    finder = ModeFinder(model, VERBOSE_IPOPT if args.verbose else None)
+    finder = ModeFinder(model, VERBOSE_IPOPT if args.verbose else None, compile=args.compile)
     modes, p1s = find_spin_modes(model, u, h, both_signs=args.both_signs, return_phase1=True, finder=finder,
                                  allow_outside_travel=args.allow_outside_travel)
     label = plot_label(ac)

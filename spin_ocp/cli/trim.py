@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .common import add_compile_args
+
 
 def add_parser(subparsers):
     """Register the ``trim`` command group."""
@@ -14,6 +16,7 @@ def add_parser(subparsers):
     r.add_argument("--thrust", type=float, default=0.0, metavar="N", help="thrust, N (default 0)")
     r.add_argument("--out", required=True, metavar="DIR", help="output folder (summary.json)")
     r.add_argument("--force", action="store_true", help="overwrite an existing summary.json")
+    add_compile_args(r)
     r.set_defaults(func=cmd_rectilinear)
     return p
 
@@ -32,7 +35,8 @@ def cmd_rectilinear(args):
     thrust = check.thrust(ac, "--thrust", args.thrust)
     out = output_dir(args.out, ["summary.json"], args.force)
     try:
-        tr = rectilinear_trim(SpinModel(ac), V, h, thrust, print_level=5 if args.verbose else 0)
+        tr = rectilinear_trim(SpinModel(ac), V, h, thrust, print_level=5 if args.verbose else 0,
+                              compile=args.compile)
     except TrimError as exc:
         if exc.closest is not None:
             write_json(out / "summary.json", {"trimmed": False, "error": str(exc),

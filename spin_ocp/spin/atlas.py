@@ -21,11 +21,13 @@ from ..units import deg2rad, rad2deg
 from .modes import DEFAULT_ALTITUDE_M
 
 
-def atlas_cells(aircraft_ref, controls, altitude_m, both_signs=False, allow_outside_travel=False):
+def atlas_cells(aircraft_ref, controls, altitude_m, both_signs=False, allow_outside_travel=False, compile=None):
     """A batch of cells (runs in a worker): for each (de, dr, da) in ``controls`` (rad), its modes
     as JSON-ready dicts (no CasADi objects). The model and its mode finder are built once per
     batch, which costs more than a cell (about 1 s against 0.6 s on the default aircraft).
 
+    ``compile``: the mode finder's setting (:func:`spin_ocp.compiled.build_nlpsol`); compiled,
+    the batch loads the library from the on-disk cache (the caller compiles it first, once).
     CasADi's own messages are kept out of the worker's output (:mod:`spin_ocp.solver_output`)."""
     from ..aircraft import load_aircraft
     from ..dynamics import SpinModel
@@ -34,7 +36,7 @@ def atlas_cells(aircraft_ref, controls, altitude_m, both_signs=False, allow_outs
 
     t0 = time.perf_counter()
     model = SpinModel(load_aircraft(aircraft_ref))
-    finder = ModeFinder(model)
+    finder = ModeFinder(model, compile=compile)
     build_s, out = time.perf_counter() - t0, []
     for de, dr, da in controls:
         t0 = time.perf_counter()
@@ -128,15 +130,25 @@ def make_executor(scheduler=None, workers=2):
 
 
 def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTITUDE_M, executor=None, workers=2,
-               scheduler=None, progress=print, both_signs=False, allow_outside_travel=False):
+               scheduler=None, progress=print, both_signs=False, allow_outside_travel=False, compile=None):
     """Atlas over de x dr (degrees at this edge) at da; cells through ``executor`` (or a new one).
 
     ``aircraft_ref`` is a shipped aircraft name or a folder path (a string: workers load it).
     Every grid value, the altitude and ``workers`` are checked before any worker starts
     (:func:`check_atlas_inputs`). ``progress(message)`` receives one line per finished cell.
+    ``compile`` is the mode finder's setting; when it compiles, this process compiles the library
+    into the on-disk cache first, so that local workers load it instead of compiling it twice.
     """
+    from ..compiled import compile_mode
+
     de_deg, dr_deg, _ = check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers,
                                            allow_outside_travel)
+    if compile_mode(compile) is True:
+        from ..aircraft import load_aircraft
+        from ..dynamics import SpinModel
+        from .modes import ModeFinder
+
+        ModeFinder(SpinModel(load_aircraft(aircraft_ref)), compile=True)
     own = executor is None
     closer = None
     if own:
@@ -145,7 +157,7 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTI
         keys = [(i, j) for i in range(len(de_deg)) for j in range(len(dr_deg))]
         futs = {executor.submit(atlas_cells, str(aircraft_ref),
                                 [(deg2rad(de_deg[i]), deg2rad(dr_deg[j]), deg2rad(float(da_deg))) for i, j in batch],
-                                float(altitude_m), both_signs, allow_outside_travel): batch
+                                float(altitude_m), both_signs, allow_outside_travel, compile): batch
                 for batch in batches(keys, workers)}
         done = {}
         bar = progress_bar(total=len(keys), desc="atlas cells", unit="cell")
