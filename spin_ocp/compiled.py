@@ -41,6 +41,8 @@ from dataclasses import dataclass
 import casadi as ca
 
 from . import compile_cache as cc
+from .c_runtime import VERSION as RUNTIME_VERSION
+from .c_runtime import with_loop_contraction
 from .errors import SpinOcpError
 
 ENV_COMPILE = "SPIN_OCP_COMPILE"
@@ -92,11 +94,12 @@ def _no_compiler_text(name):
 
 
 def generated_c(functions) -> str:
-    """The C text of ``functions`` (one file, CasADi's CodeGenerator, fixed internal name)."""
+    """The C text of ``functions`` (one file, CasADi's CodeGenerator, fixed internal name), its
+    B-spline contraction in loop form (:mod:`spin_ocp.c_runtime`: the same arithmetic)."""
     gen = ca.CodeGenerator(C_NAME, {})
     for f in functions:
         gen.add(f)
-    return gen.dump()
+    return with_loop_contraction(gen.dump())[0]
 
 
 def nlp_functions(vm_solver) -> list:
@@ -136,7 +139,7 @@ def _library(name, functions, mode, flags, say):
         say(msg)
         return None, dict(cache_hit=False, key="", compile_time_s=0.0, codegen_time_s=0.0, message=msg)
     t0 = time.perf_counter()
-    key = cc.entry_key(content_of(functions.graph, functions.names), compiler, flags)
+    key = cc.entry_key(content_of(functions.graph, functions.names) + "\n" + RUNTIME_VERSION, compiler, flags)
     t_gen = time.perf_counter() - t0
     lib = cc.lookup(key, say)
     hit, t_comp = lib is not None, 0.0

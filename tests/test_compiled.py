@@ -310,3 +310,53 @@ def test_solver_commands_take_compile_and_no_compile(argv):
     assert parser.parse_args(argv + ["--out", "x"]).compile is None
     with pytest.raises(SystemExit):
         parser.parse_args(argv + ["--out", "x", "--compile", "--no-compile"])
+
+
+def _spline_function(rng, degrees_breakpoints, m):
+    """A tensor B-spline table (random values) with its Jacobian and a weighted Hessian."""
+    from spin_ocp.aerodata.interpolants import spline_coefficients
+
+    bps = [np.linspace(-1.0, 1.0, n) for n in degrees_breakpoints]
+    degrees = [3 if len(b) >= 4 else 2 for b in bps]
+    knots, coeffs = spline_coefficients(bps, rng.normal(size=[len(b) for b in bps] + [m]), degrees)
+    x, w = ca.MX.sym("x", len(bps)), ca.MX.sym("w", m)
+    y = ca.bspline(x, ca.DM(np.moveaxis(coeffs, -1, 0).ravel(order="F")), [list(k) for k in knots], degrees, m, {})
+    return ca.Function("tab", [x, w], [y, ca.jacobian(y, x), ca.hessian(ca.dot(w, y), x)[0]])
+
+
+def _shared_library(text, folder, name):
+    import subprocess
+
+    src, lib = folder / f"{name}.c", folder / f"lib{name}.so"
+    src.write_text(text)
+    subprocess.run(list(cc.find_compiler().command) + ["-O1", "-fPIC", "-shared", str(src), "-o", str(lib), "-lm"],
+                   check=True, capture_output=True)
+    return ca.external("tab", str(lib))
+
+
+@needs_cc
+@pytest.mark.parametrize("sizes,m", [((3, 4, 5, 4, 3), 6), ((4,), 3), ((3, 3), 1)])
+def test_loop_contraction_is_bit_for_bit_casadis_recursion(tmp_path, sizes, m):
+    """Tables of 1, 2 and 5 axes, degrees 2 and 3: value, Jacobian and Hessian from the loop form
+    of the B-spline contraction equal CasADi's own generated C exactly, at random points."""
+    from spin_ocp.c_runtime import with_loop_contraction
+
+    rng = np.random.default_rng(len(sizes))
+    gen = ca.CodeGenerator("tab", {})
+    gen.add(_spline_function(rng, sizes, m))
+    text = gen.dump()
+    loop, replaced = with_loop_contraction(text)
+    assert replaced and loop != text
+    ref, new = _shared_library(text, tmp_path, "ref"), _shared_library(loop, tmp_path, "loop")
+    for _ in range(200):
+        x, w = rng.uniform(-1.0, 1.0, len(sizes)), rng.normal(size=m)
+        x[rng.random(len(sizes)) < 0.1] = 1.0  # on the last knot too
+        for a, b in zip(ref(x, w), new(x, w)):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_loop_contraction_leaves_other_text_alone():
+    from spin_ocp.c_runtime import RECURSIVE_TTV, with_loop_contraction
+
+    other = RECURSIVE_TTV.replace("weight * w[i]", "w[i] * weight")
+    assert with_loop_contraction("int f(void);\n" + other) == ("int f(void);\n" + other, False)

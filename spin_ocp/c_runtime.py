@@ -1,0 +1,127 @@
+"""A loop form of CasADi's B-spline contraction for the generated C of the compiled NLPs.
+
+Every B-spline table of spin_ocp evaluates, in CasADi's generated C, through the runtime routine
+``casadi_tensor_ttv``: the contraction of the local (degree + 1)^d block of coefficients with
+the per-axis basis values. CasADi writes it as a recursion over the axes, one function call per
+coefficient row of the first axis (192 calls for the 5-D base table), and a profile of the
+compiled recovery NLP puts a third of its time there. :func:`with_loop_contraction` replaces
+that routine in the generated text by the same contraction written as loops: the same products
+in the same order (the weight of a row is still ``((1 * w[d-1]) * w[d-2]) ... * w[1]``, rows are
+visited in the same order, every output accumulates in the same sequence), so the results are
+bit-for-bit those of CasADi's routine; only the calls are gone.
+
+The replacement applies only to the exact routine text of the CasADi versions it was checked
+against (:data:`RECURSIVE_TTV`); any other text is left as CasADi wrote it.
+"""
+
+from __future__ import annotations
+
+#: CasADi's recursive routine (casadi 3.8), as it appears in the generated C
+RECURSIVE_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_int n_dims,
+    const casadi_real* all_w, const casadi_int* w_offset,
+    const casadi_int* starts, const casadi_int* strides,
+    const casadi_real* c, casadi_int m,
+    casadi_real weight, casadi_int offset) {
+  casadi_int i, j, n_w;
+  const casadi_real* w;
+  n_w = w_offset[dim+1] - w_offset[dim];
+  w = all_w + w_offset[dim];
+  if (dim == 0) {
+    const casadi_real* coeff = c + offset + starts[0]*m;
+    for (i = 0; i < n_w; ++i) {
+      casadi_real ww = weight * w[i];
+      for (j = 0; j < m; ++j)
+        ret[j] += ww * coeff[i*m + j];
+    }
+  } else {
+    for (i = 0; i < n_w; ++i) {
+      casadi_tensor_ttv(ret, dim-1, n_dims, all_w, w_offset,
+        starts, strides, c, m,
+        weight * w[i],
+        offset + (starts[dim]+i)*strides[dim]);
+    }
+  }
+}
+"""
+
+#: the same contraction as loops (an odometer over axes 1..dim, axis 0 innermost); a row of 3 or 4
+#: basis values (degree 2 or 3) updates each output once, adding its products in the recursion's order
+LOOP_TTV = """SPIN_OCP_TTV_OPT void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_int n_dims,
+    const casadi_real* all_w, const casadi_int* w_offset,
+    const casadi_int* starts, const casadi_int* strides,
+    const casadi_real* c, casadi_int m,
+    casadi_real weight, casadi_int offset) {
+  /* spin_ocp: CasADi's recursive contraction as loops; same products in the same order */
+  casadi_int idx[SPIN_OCP_TTV_MAX_DIM + 1], off[SPIN_OCP_TTV_MAX_DIM + 2];
+  casadi_real wt[SPIN_OCP_TTV_MAX_DIM + 2], ww[4];
+  casadi_int i, j, d, k, n_w0;
+  const casadi_real *w0, *coeff;
+  (void) n_dims;
+  if (dim > SPIN_OCP_TTV_MAX_DIM) {
+    spin_ocp_tensor_ttv_recursive(ret, dim, n_dims, all_w, w_offset, starts, strides, c, m, weight, offset);
+    return;
+  }
+  wt[dim + 1] = weight;
+  off[dim + 1] = offset;
+  for (d = dim; d >= 1; --d) {
+    idx[d] = 0;
+    wt[d] = wt[d + 1] * all_w[w_offset[d]];
+    off[d] = off[d + 1] + starts[d] * strides[d];
+  }
+  n_w0 = w_offset[1] - w_offset[0];
+  w0 = all_w + w_offset[0];
+  while (1) {
+    coeff = c + off[1] + starts[0] * m;
+    for (i = 0; i < n_w0 && i < 4; ++i) ww[i] = wt[1] * w0[i];
+    /* each output takes the row's products in the order of the recursion (left to right) */
+    if (n_w0 == 4) {
+      for (j = 0; j < m; ++j)
+        ret[j] = ret[j] + ww[0] * coeff[j] + ww[1] * coeff[m + j] + ww[2] * coeff[2 * m + j]
+                 + ww[3] * coeff[3 * m + j];
+    } else if (n_w0 == 3) {
+      for (j = 0; j < m; ++j)
+        ret[j] = ret[j] + ww[0] * coeff[j] + ww[1] * coeff[m + j] + ww[2] * coeff[2 * m + j];
+    } else {
+      for (i = 0; i < n_w0; ++i) {
+        casadi_real wwi = wt[1] * w0[i];
+        for (j = 0; j < m; ++j)
+          ret[j] += wwi * coeff[i * m + j];
+      }
+    }
+    for (d = 1; d <= dim; ++d) {
+      if (++idx[d] < w_offset[d + 1] - w_offset[d]) break;
+      idx[d] = 0;
+    }
+    if (d > dim) break;
+    for (k = d; k >= 1; --k) {
+      wt[k] = wt[k + 1] * all_w[w_offset[k] + idx[k]];
+      off[k] = off[k + 1] + (starts[k] + idx[k]) * strides[k];
+    }
+  }
+}
+"""
+
+VERSION = "tensor_ttv loops 1"  #: part of the cache key of compiled code (a new version compiles anew)
+#: the contraction's own optimisation level, whatever the flags of the rest of the code (gcc and
+#: clang; elementwise vector code, no reassociation: the same results)
+OPTIMIZE = """#if defined(__GNUC__) && !defined(__clang__)
+#define SPIN_OCP_TTV_OPT __attribute__((optimize("O3")))
+#else
+#define SPIN_OCP_TTV_OPT
+#endif"""
+MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
+
+
+def _recursive_fallback() -> str:
+    """CasADi's routine under its own name, for tables beyond :data:`MAX_DIM` axes."""
+    body = RECURSIVE_TTV.replace("void casadi_tensor_ttv(", "static void spin_ocp_tensor_ttv_recursive(", 1)
+    return body.replace("      casadi_tensor_ttv(ret, dim-1,", "      spin_ocp_tensor_ttv_recursive(ret, dim-1,")
+
+
+def with_loop_contraction(c_text: str) -> tuple[str, bool]:
+    """``(text, replaced)``: ``c_text`` with CasADi's recursive ``casadi_tensor_ttv`` replaced by
+    :data:`LOOP_TTV`, or unchanged (``replaced`` False) where the routine is absent or differs."""
+    if c_text.count(RECURSIVE_TTV) != 1:
+        return c_text, False
+    head = f"#define SPIN_OCP_TTV_MAX_DIM {MAX_DIM}\n{OPTIMIZE}\n" + _recursive_fallback() + "\n"
+    return c_text.replace(RECURSIVE_TTV, head + LOOP_TTV, 1), True
