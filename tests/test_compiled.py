@@ -335,7 +335,7 @@ def _shared_library(text, folder, name):
 
 
 @needs_cc
-@pytest.mark.parametrize("sizes,m", [((3, 4, 5, 4, 3), 6), ((4,), 3), ((3, 3), 1)])
+@pytest.mark.parametrize("sizes,m", [((3, 4, 5, 4, 3), 6), ((5, 3, 4), 2), ((4,), 3), ((3, 3), 1)])
 def test_loop_contraction_is_bit_for_bit_casadis_recursion(tmp_path, sizes, m):
     """Tables of 1, 2 and 5 axes, degrees 2 and 3: value, Jacobian and Hessian from the loop form
     of the B-spline contraction equal CasADi's own generated C exactly, at random points."""
