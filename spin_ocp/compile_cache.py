@@ -51,7 +51,6 @@ META = "meta.json"
 FORMAT = 1  #: version of the entry layout; part of the key
 DEFAULT_FLAGS = ("-O1",)
 DATA_FLAGS = ("-O0",)
-OPENMP_FLAGS = ("-fopenmp",)  #: added to the code units and the link when the C holds OpenMP loops
 
 
 class CompileError(SpinOcpError):
@@ -274,10 +273,9 @@ def split_code(code: str, parts=2, min_bytes=2_000_000):
 def _compile(compiler, folder, c_text, flags, say, name):
     code, data = split_constants(c_text)
     objs, procs, units = [], [], []
-    omp = OPENMP_FLAGS if "#pragma omp" in code else ()  # parallel maps (OpenMP loops) of the NLP
     for i, text in enumerate(split_code(code, parts=max(1, min(os.cpu_count() or 1, 4)))):
         (folder / f"code{i}.c").write_text(text)
-        units.append((f"code{i}.c", tuple(flags) + omp))
+        units.append((f"code{i}.c", flags))
     if data is not None:
         (folder / "data.c").write_text(data)
         units.append(("data.c", DATA_FLAGS))
@@ -299,7 +297,7 @@ def _compile(compiler, folder, c_text, flags, say, name):
         if p.returncode != 0:
             raise CompileError(f"C compiler failed on the generated code of {name} ({' '.join(cmd)}): "
                                f"{out.strip()[-800:]}; solve on the virtual machine (--no-compile) instead")
-    link = list(compiler.command) + ["-shared", *omp, "-o", LIBRARY] + objs + ["-lm"]
+    link = list(compiler.command) + ["-shared", "-o", LIBRARY] + objs + ["-lm"]
     out = subprocess.run(link, cwd=folder, capture_output=True, text=True)
     if out.returncode != 0:
         raise CompileError(f"linking the generated code of {name} failed ({' '.join(link)}): "

@@ -54,22 +54,6 @@ def nlp_model(problem) -> SpinModel:
     return SpinModel(problem.aircraft, iterations=n)
 
 
-def map_parallelization(options):
-    """``(parallelization, workers)`` of the map over the shooting intervals: ``threads`` CasADi
-    threads on the virtual machine; in compiled C an OpenMP loop (CasADi's generated thread map
-    runs its iterations one after the other), so compiled code also uses the cores — as many as
-    OpenMP is given (``OMP_NUM_THREADS``, else all). One thread: a serial map."""
-    from ..compile_cache import find_compiler
-    from ..compiled import compile_mode
-
-    if options.threads <= 1:
-        return ("serial", 1)
-    mode = compile_mode(getattr(options, "compile", None))
-    if mode is True or (mode == "auto" and find_compiler() is not None):
-        return ("openmp", options.threads)
-    return ("thread", options.threads)
-
-
 def interval_function(model, substeps, integrator="rk4") -> ca.Function:
     """Phi(x, c, r, h) -> (x_next, c_next): one shooting interval with controls c + t r."""
     x, c, r, h = ca.MX.sym("x", NX), ca.MX.sym("c", NC), ca.MX.sym("r", NC), ca.MX.sym("h")
@@ -175,7 +159,9 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
     Xall = ca.horzcat(Xk, last[:NX])
     Call = ca.horzcat(Ck, last[NX:])
     h = T / N
-    pmap = phi.map(N, *map_parallelization(opt)) if opt.integrator == "rk4" else phi.map(N)
+    # CasADi threads on the virtual machine; the generated C of a thread map runs its halves on
+    # POSIX threads too, so the compiled solver uses the cores as well
+    pmap = phi.map(N, "thread", opt.threads) if (opt.threads > 1 and opt.integrator == "rk4") else phi.map(N)
     Xn, Cn = pmap(Xk, Ck, Rk, h)
     cont_x = (Xn - Xall[:, 1:]) / ca.DM(X_SCALE)
     cont_c = (Cn - Call[:, 1:]) / ca.DM(C_SCALE)
