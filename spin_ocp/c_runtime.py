@@ -10,7 +10,8 @@ in the same order (the weight of a row is still ``((1 * w[d-1]) * w[d-2]) ... * 
 visited in the same order, every output accumulates in the same sequence), so the results are
 bit-for-bit those of CasADi's routine; only the calls are gone.
 
-The replacement applies only to the exact routine text of the CasADi versions it was checked
+The routine keeps CasADi's name and signature, so :func:`spin_ocp.compile_cache.split_code`
+treats it like every other runtime helper. The replacement applies only to the exact routine text of the CasADi versions it was checked
 against (:data:`RECURSIVE_TTV`); any other text is left as CasADi wrote it.
 """
 
@@ -46,7 +47,7 @@ RECURSIVE_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casa
 
 #: the same contraction as loops (an odometer over axes 1..dim, axis 0 innermost); a row of 3 or 4
 #: basis values (degree 2 or 3) updates each output once, adding its products in the recursion's order
-LOOP_TTV = """SPIN_OCP_TTV_OPT void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_int n_dims,
+LOOP_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_int n_dims,
     const casadi_real* all_w, const casadi_int* w_offset,
     const casadi_int* starts, const casadi_int* strides,
     const casadi_real* c, casadi_int m,
@@ -102,13 +103,6 @@ LOOP_TTV = """SPIN_OCP_TTV_OPT void casadi_tensor_ttv(casadi_real* ret, casadi_i
 """
 
 VERSION = "tensor_ttv loops 1"  #: part of the cache key of compiled code (a new version compiles anew)
-#: the contraction's own optimisation level, whatever the flags of the rest of the code (gcc and
-#: clang; elementwise vector code, no reassociation: the same results)
-OPTIMIZE = """#if defined(__GNUC__) && !defined(__clang__)
-#define SPIN_OCP_TTV_OPT __attribute__((optimize("O3")))
-#else
-#define SPIN_OCP_TTV_OPT
-#endif"""
 MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
 
 
@@ -123,5 +117,5 @@ def with_loop_contraction(c_text: str) -> tuple[str, bool]:
     :data:`LOOP_TTV`, or unchanged (``replaced`` False) where the routine is absent or differs."""
     if c_text.count(RECURSIVE_TTV) != 1:
         return c_text, False
-    head = f"#define SPIN_OCP_TTV_MAX_DIM {MAX_DIM}\n{OPTIMIZE}\n" + _recursive_fallback() + "\n"
+    head = f"#define SPIN_OCP_TTV_MAX_DIM {MAX_DIM}\n" + _recursive_fallback() + "\n"
     return c_text.replace(RECURSIVE_TTV, head + LOOP_TTV, 1), True
