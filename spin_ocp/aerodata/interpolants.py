@@ -22,7 +22,7 @@ control breakpoints (checked when the aero model is built), so controls never le
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -83,6 +83,10 @@ class TableInterpolant:
     function: ca.Function
     last_axis_coefficients: ca.Function  #: leading inputs -> B-spline coefficients along the last axis
     last_axis_knots: tuple
+    #: knot vector of every axis (padded domain) and the coefficients, shape (*n_basis, n_outputs):
+    #: the spline that ``function`` evaluates, for code that evaluates it without CasADi
+    knots: tuple = field(default=(), compare=False, repr=False)
+    coefficients: np.ndarray = field(default=None, compare=False, repr=False)
 
     def _clamp(self, x, axes):
         lo = ca.DM([self.domain[i][0] for i in axes])
@@ -156,4 +160,5 @@ def build_interpolant(name, axes, breakpoints, values, outputs, pad=True, source
     lead_fun = ca.Function(name + "_lead", [xl], [yl], ["x"], ["coefficients"])
     domain = tuple((float(b[0]), float(b[-1])) for b in bps)
     return TableInterpolant(name, tuple(axes), tuple(outputs), data_bps, domain, degrees, fun,
-                            lead_fun, tuple(float(k) for k in knots[-1]))
+                            lead_fun, tuple(float(k) for k in knots[-1]),
+                            tuple(np.asarray(k, float) for k in knots), coeffs)
