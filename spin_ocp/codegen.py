@@ -11,6 +11,9 @@
 * ``Makefile`` (``gcc -O3 -fPIC``: ``libspin_ocp_model.so``, ``example_spin``, ``bench_rk4``);
 * ``example_spin.c`` -- integrates 5 s of a developed spin with ``spin_rk4``;
 * ``bench_rk4.c`` -- times ``spin_rk4`` in a C loop (ns/step), used by ``bench/bench_codegen.py``;
+* ``spin_ocp_fast.c`` / ``spin_ocp_fast.h`` -- ``spin_rk4_fast``, the same RK4 step written for
+  speed (:mod:`spin_ocp.codegen_fast`: shared bases, cached control-contracted table blocks),
+  built as ``libspin_ocp_fast.so``, and ``bench_rk4_fast.c`` that times it;
 * ``manifest.json`` -- which functions the C file holds, for :func:`load`.
 
 Generated functions (CasADi calling convention ``int f(const double** arg, double** res,
@@ -40,6 +43,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from .codegen_fast import FAST_BENCH, FAST_C, FAST_HEADER, FAST_LIBRARY
 from .errors import SpinOcpError
 from .results import output_dir
 
@@ -53,7 +57,8 @@ EXAMPLE = "example_spin.c"
 BENCH = "bench_rk4.c"
 MANIFEST = "manifest.json"
 LIBRARY = "libspin_ocp_model.so"
-FILES = (C_FILE, GEN_HEADER, HEADER, MAKEFILE, EXAMPLE, BENCH, MANIFEST)
+FAST_FILES = (FAST_C, FAST_HEADER, FAST_BENCH)  # the fast step, written by spin_ocp.codegen_fast
+FILES = (C_FILE, GEN_HEADER, HEADER, MAKEFILE, EXAMPLE, BENCH, MANIFEST) + FAST_FILES
 FUNCTION_NAMES = ("spin_f", "spin_f_jac", "spin_rk4", "spin_outputs", "spin_residual")
 
 #: units of the model outputs (``spin_ocp.dynamics.OUTPUT_NAMES``), same spelling as STATE_UNITS
@@ -151,12 +156,18 @@ def generate_c(aircraft, out_dir, force=False) -> dict:
     """Write the self-contained C code of ``aircraft``'s spin model into ``out_dir``.
 
     Returns a dict role -> Path: ``c``, ``gen_header``, ``header``, ``makefile``, ``example``,
-    ``bench``, ``manifest``. Refuses to overwrite existing files unless ``force``.
+    ``bench``, ``fast_c``, ``fast_header``, ``fast_bench``, ``manifest``. Refuses to overwrite
+    existing files unless ``force``.
     """
     import casadi as ca
 
-    out = output_dir(out_dir, FILES + (LIBRARY,), force)
-    funs = build_functions(aircraft)
+    from . import codegen_fast
+    from .dynamics import SpinModel
+
+    out = output_dir(out_dir, FILES + (LIBRARY, FAST_LIBRARY), force)
+    model = SpinModel(aircraft)
+    codegen_fast.check_model(model)
+    funs = build_functions(aircraft, model)
     notes = []
     text = _generate(ca, out, funs, aircraft)
     if "#error" in text:
@@ -168,9 +179,12 @@ def generate_c(aircraft, out_dir, force=False) -> dict:
     paths["makefile"] = _write(out / MAKEFILE, MAKEFILE_TEXT)
     paths["example"] = _write(out / EXAMPLE, example_text(x0, u0))
     paths["bench"] = _write(out / BENCH, BENCH_TEXT)
+    paths.update(codegen_fast.write(model, out))
     manifest = {"aircraft": aircraft.name, "label": aircraft.label, "synthetic": aircraft.synthetic,
                 "provenance": aircraft.provenance, "casadi": ca.__version__,
                 "functions": list(funs), "notes": notes, "library": LIBRARY,
+                "fast_step": {"library": FAST_LIBRARY, "functions": ["spin_f_fast", "spin_rk4_fast",
+                                                                     "spin_simulate_fast"]},
                 "example_x0": [float(v) for v in x0], "example_u0": [float(v) for v in u0]}
     paths["manifest"] = _write(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
     return paths
@@ -325,7 +339,7 @@ OPT ?= -O3
 CFLAGS = $(OPT) -fPIC
 LDLIBS = -lm
 
-all: {LIBRARY} example_spin bench_rk4
+all: {LIBRARY} example_spin bench_rk4 {FAST_LIBRARY} bench_rk4_fast
 
 {LIBRARY}: {C_FILE} {GEN_HEADER}
 \t$(CC) $(CFLAGS) -shared -o $@ {C_FILE} $(LDLIBS)
@@ -336,8 +350,14 @@ example_spin: {EXAMPLE} {HEADER} {LIBRARY}
 bench_rk4: {BENCH} {HEADER} {LIBRARY}
 \t$(CC) $(CFLAGS) -Wall -o $@ {BENCH} -L. -lspin_ocp_model -Wl,-rpath,'$$ORIGIN' $(LDLIBS)
 
+{FAST_LIBRARY}: {FAST_FILES[0]} {FAST_FILES[1]}
+\t$(CC) $(CFLAGS) -shared -o $@ {FAST_FILES[0]} $(LDLIBS)
+
+bench_rk4_fast: {FAST_FILES[2]} {FAST_FILES[1]} {FAST_LIBRARY}
+\t$(CC) $(CFLAGS) -Wall -o $@ {FAST_FILES[2]} -L. -lspin_ocp_fast -Wl,-rpath,'$$ORIGIN' $(LDLIBS)
+
 clean:
-\trm -f {LIBRARY} example_spin bench_rk4
+\trm -f {LIBRARY} example_spin bench_rk4 {FAST_LIBRARY} bench_rk4_fast
 
 .PHONY: all clean
 """
