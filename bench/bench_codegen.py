@@ -3,6 +3,9 @@
 Run as ``python bench/bench_codegen.py [--out DIR]``. Measured side by side in one run:
 
 * C:      ``spin_rk4`` in a C loop (generated ``bench_rk4`` program, ns/step, gcc -O3);
+* fast C: ``spin_rk4_fast`` (spin_ocp.codegen_fast) in the same C loop (``bench_rk4_fast``), with
+          its arithmetic counted from its work counters, and the gap of its 70 s simulation to
+          the CasADi step's;
 * VM:     the CasADi virtual machine, ``spin_rk4.map(1000)`` called from Python, per step
           (batch, so the tens of microseconds of a Python call are spread over 1000 steps),
           and ``spin_rk4.mapaccum(7000)`` for the 70 s simulation (one call);
@@ -85,6 +88,33 @@ def bench_c(out, x0, u0, repeats=7):
     ns, _ = times(2000)
     _, tot70 = times(N_STEPS_70)
     return statistics.median(ns), statistics.median(tot70)
+
+
+def bench_fast(out, x0, u0, repeats=7):
+    """Median ns per ``spin_rk4_fast`` step (2000 steps), median s of 7000 steps, the work
+    counters and the final state of the last 7000-step run (fresh workspace per run)."""
+    from spin_ocp.codegen_fast import COUNTERS
+
+    (out / "bench_state.txt").write_text(" ".join(f"{v:.17g}" for v in [*x0, *u0]) + "\n")
+
+    def times(n):
+        lines = run([str(out / "bench_rk4_fast"), str(n), str(repeats), "0.01"], out).splitlines()
+        ns = [float(ln.split()[1]) for ln in lines if ln.startswith("ns_per_step")]
+        tot = [float(ln.split()[3]) for ln in lines if ln.startswith("ns_per_step")]
+        counts = next(dict(zip(COUNTERS, map(int, ln.split()[1:]))) for ln in lines if ln.startswith("counts"))
+        final = next([float(v) for v in ln.split()[1:]] for ln in lines if ln.startswith("final"))
+        return ns, tot, counts, final
+
+    ns, _, _, _ = times(2000)
+    _, tot70, counts, final = times(N_STEPS_70)
+    return statistics.median(ns), statistics.median(tot70), counts, final
+
+
+def c_final_state(out, x0, u0):
+    """Final state of 7000 ``spin_rk4`` steps in C (the CasADi-generated step)."""
+    (out / "bench_state.txt").write_text(" ".join(f"{v:.17g}" for v in [*x0, *u0]) + "\n")
+    lines = run([str(out / "bench_rk4"), str(N_STEPS_70), "1", "0.01"], out).splitlines()
+    return next([float(v) for v in ln.split()[1:]] for ln in lines if ln.startswith("final"))
 
 
 def bench_vm(funs, x0, u0, repeats=7):
@@ -298,10 +328,14 @@ def measure_steps(ctx, repeats=7, jsbsim_repeats=5, with_jsbsim=True):
     c_70_s / vm_70_s: 7000 steps (70 s); vm_single_s: one Python call of one step.
     """
     c_step, c_70 = bench_c(ctx["out"], ctx["x0"], ctx["u0"], repeats=repeats)
+    fast_step, fast_70, counts, fast_final = bench_fast(ctx["out"], ctx["x0"], ctx["u0"], repeats=repeats)
+    c_final = c_final_state(ctx["out"], ctx["x0"], ctx["u0"])
     vm_step, vm_70, vm_single = bench_vm(ctx["funs"], ctx["x0"], ctx["u0"], repeats=repeats)
     js = bench_jsbsim(repeats=jsbsim_repeats) if with_jsbsim else None
-    return {"c_step_s": c_step * 1e-9, "c_70_s": c_70, "vm_step_s": vm_step, "vm_70_s": vm_70,
-            "vm_single_s": vm_single, "jsbsim": js}
+    gap = np.abs(np.subtract(fast_final, c_final)) / np.maximum(np.abs(c_final), 1.0)
+    return {"c_step_s": c_step * 1e-9, "c_70_s": c_70, "fast_step_s": fast_step * 1e-9, "fast_70_s": fast_70,
+            "fast_counts_7000": counts, "fast_vs_c_70s_max_gap": float(gap.max()),
+            "vm_step_s": vm_step, "vm_70_s": vm_70, "vm_single_s": vm_single, "jsbsim": js}
 
 
 def main(argv=None):
@@ -317,6 +351,7 @@ def main(argv=None):
     t_gen, t_build, c_size = ctx["generate_s"], ctx["make_O3_s"], ctx["c_file_bytes"]
     m = measure_steps(ctx)
     c_step, c_70 = m["c_step_s"] * 1e9, m["c_70_s"]
+    fast_step, fast_70 = m["fast_step_s"], m["fast_70_s"]
     vm_step, vm_70, vm_single, js = m["vm_step_s"], m["vm_70_s"], m["vm_single_s"], m["jsbsim"]
     tdir = out / "tables"
     tdir.mkdir(exist_ok=True)
@@ -328,26 +363,30 @@ def main(argv=None):
         "machine": machine_info(),
         "aircraft": aircraft.name, "label": aircraft.label,
         "codegen": {"c_file_bytes": c_size, "generate_s": t_gen, "make_O3_s": t_build},
-        "rk4_step_s": {"c_loop": c_step * 1e-9, "casadi_vm_map1000": vm_step,
+        "rk4_step_s": {"c_loop": c_step * 1e-9, "fast_c_loop": fast_step, "casadi_vm_map1000": vm_step,
                        "casadi_single_python_call": vm_single,
                        "jsbsim_run_python": js["step_s"] if js else None},
-        "sim_70s_s": {"c_rk4_dt0.01": c_70, "casadi_vm_mapaccum7000": vm_70,
+        "sim_70s_s": {"c_rk4_dt0.01": c_70, "fast_c_rk4_dt0.01": fast_70, "casadi_vm_mapaccum7000": vm_70,
                       "jsbsim_c172x_default_dt": js["sim70_s"] if js else None},
         "jsbsim": js,
         "tables_ns_per_eval_c": tabs,
         "tables_ns_per_rk4_step": table_ns_per_step,
         "alpha_dot_iterations": n_it,
     }
-    ratios = {"vm_over_c_step": vm_step / (c_step * 1e-9), "vm_over_c_70s": vm_70 / c_70}
+    ratios = {"vm_over_c_step": vm_step / (c_step * 1e-9), "vm_over_c_70s": vm_70 / c_70,
+              "c_over_fast_step": c_step * 1e-9 / fast_step}
     if js:
         ratios.update({"jsbsim_over_c_step": js["step_s"] / (c_step * 1e-9),
-                       "jsbsim_over_c_70s": js["sim70_s"] / c_70})
+                       "jsbsim_over_c_70s": js["sim70_s"] / c_70,
+                       "jsbsim_over_fast_step": js["step_s"] / fast_step})
     ratios["tables_share_of_c_step"] = table_ns_per_step / c_step
     res["ratios"] = ratios
 
     print(f"C file {c_size / 1e6:.1f} MB; generate {t_gen:.1f} s; make (-O3) {t_build:.1f} s")
     print(f"{'':34s}{'per step':>14s}{'70 s simulation':>18s}")
     print(f"{'generated C, C loop (dt 0.01)':34s}{c_step / 1e3:11.2f} us{c_70 * 1e3:15.2f} ms")
+    print(f"{'fast C spin_rk4_fast, C loop':34s}{fast_step * 1e6:11.2f} us{fast_70 * 1e3:15.2f} ms"
+          f"   C/fast = {ratios['c_over_fast_step']:.2f} per step")
     print(f"{'CasADi VM map(1000)/mapaccum':34s}{vm_step * 1e6:11.2f} us{vm_70 * 1e3:15.2f} ms"
           f"   VM/C = {ratios['vm_over_c_step']:.2f} per step, {ratios['vm_over_c_70s']:.2f} per 70 s")
     print(f"{'CasADi one Python call':34s}{vm_single * 1e6:11.2f} us")
@@ -355,6 +394,9 @@ def main(argv=None):
         print(f"{'JSBSim c172x run() dt ' + format(js['dt_s'], '.4g'):34s}{js['step_s'] * 1e6:11.2f} us"
               f"{js['sim70_s'] * 1e3:15.2f} ms   C/JSBSim = {1 / ratios['jsbsim_over_c_step']:.1f} per step, "
               f"{1 / ratios['jsbsim_over_c_70s']:.1f} per 70 s ({js['steps_70s']} JSBSim steps, 7000 C steps)")
+    if js:
+        print(f"JSBSim/fast = {ratios['jsbsim_over_fast_step']:.2f} per step (target >= 2)")
+    print(f"fast vs CasADi C after 7000 steps: max |gap| / max(|x|, 1) = {m['fast_vs_c_70s_max_gap']:.2g}")
     print("one evaluation in C (ns): " + ", ".join(f"{k} {v:.0f}" for k, v in tabs.items()))
     print(f"tables per RK4 step (4 f, {n_it} alpha-dot iterations per f): {table_ns_per_step / 1e3:.1f} us "
           f"({100 * ratios['tables_share_of_c_step']:.0f}% of the C step)")
@@ -368,6 +410,19 @@ def main(argv=None):
           f"{100 * res['arithmetic']['fraction_of_scalar_peak']:.1f}% of the scalar peak "
           f"({peak / 1e9:.1f} GFLOP/s: {mhz or 2600:.0f} MHz x 2 FMA x 2); the step cannot be faster than "
           f"{fl['rk4_flops'] / peak * 1e6:.2f} us")
+    from spin_ocp import codegen_fast
+
+    ff = codegen_fast.step_flops(SpinModel(aircraft), m["fast_counts_7000"])
+    res["arithmetic_fast"] = {**ff, "counts_7000_steps": m["fast_counts_7000"],
+                              "achieved_flops_per_s": ff["flops_per_step"] / fast_step,
+                              "fraction_of_scalar_peak": ff["flops_per_step"] / fast_step / peak,
+                              "flops_ratio_casadi_over_fast": fl["rk4_flops"] / ff["flops_per_step"]}
+    res["fast_vs_c_70s_max_gap"] = m["fast_vs_c_70s_max_gap"]
+    print(f"fast step arithmetic: {ff['flops_per_step']:,.0f} flops per RK4 step ({fl['rk4_flops'] / ff['flops_per_step']:.1f}x "
+          f"fewer; {ff['blocks_per_step']:.4f} blocks rebuilt per step over 70 s); "
+          f"{res['arithmetic_fast']['achieved_flops_per_s'] / 1e9:.2f} GFLOP/s = "
+          f"{100 * res['arithmetic_fast']['fraction_of_scalar_peak']:.1f}% of the scalar peak; bound "
+          f"{ff['flops_per_step'] / peak * 1e6:.2f} us")
     print(f"load average during the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     path = HERE / "results" / "codegen.json"
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -475,7 +475,7 @@ int main(int argc, char** argv) {{
     printf("ns_per_step %.6g total_s %.6g\\n", 1e9 * (t1 - t0) / n_steps, t1 - t0);
   }}
   printf("final");
-  for (k = 0; k < SPIN_NX; ++k) printf(" %.10g", x[k]);
+  for (k = 0; k < SPIN_NX; ++k) printf(" %.17g", x[k]);
   printf("\\n");
   spin_rk4_release(mem);
   spin_rk4_decref();
