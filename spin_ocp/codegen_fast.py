@@ -85,6 +85,27 @@ def _axis_defs(prefix, tab, i):
     return [f"#define {prefix}_N {n}", f"#define {prefix}_K {k}", _arr(prefix + "_T", t)]
 
 
+def cell_polynomials(knots, degree):
+    """Power-form coefficients of the basis functions on each cell, shape (cells, k+1, k+1).
+
+    Entry [c, j, p]: on cell c (knots t[c+k] <= x < t[c+k+1], the cell whose first basis index
+    is c), basis function c + j equals sum_p entry * (x - t[c+k])**p. The same polynomials as the
+    de Boor recursion (a B-spline is piecewise polynomial), to rounding.
+    """
+    from scipy.interpolate import BSpline, PPoly
+
+    t = np.asarray(knots, float)
+    k = int(degree)
+    n = len(t) - k - 1
+    out = np.zeros((n - k, k + 1, k + 1))
+    for j in range(n):
+        pp = PPoly.from_spline(BSpline(t, np.eye(n)[j], k))
+        for c in range(max(0, j - k), min(n - k, j + 1)):
+            # pp.c[m, interval]: coefficient of (x - t[interval])**(k - m); interval index = knot index
+            out[c, j - c, :] = pp.c[::-1, c + k]
+    return out
+
+
 def _same_axis(a, i, b, j):
     return a.degrees[i] == b.degrees[j] and np.array_equal(a.knots[i], b.knots[j])
 
@@ -106,7 +127,9 @@ def c_text(model):
                            ("B_OM", base, 4), ("A_DA", ail, 0), ("A_AL", ail, 1), ("A_OM", ail, 2),
                            ("D_AL", damp, 0), ("D_OM", damp, 1)):
         defs += _axis_defs(prefix, tab, i)
-    defs += [_arr("B_C", base.coefficients), _arr("A_C", ail.coefficients), _arr("D_C", damp.coefficients)]
+    defs += [_arr("B_C", base.coefficients), _arr("A_C", ail.coefficients), _arr("D_C", damp.coefficients),
+             _arr("B_OM_P", cell_polynomials(base.knots[4], base.degrees[4])),
+             _arr("A_OM_P", cell_polynomials(ail.knots[2], ail.degrees[2]))]
     flags = {"A_AL_IS_B": _same_axis(ail, 1, base, 3), "A_OM_IS_B": _same_axis(ail, 2, base, 4),
              "D_AL_IS_B": _same_axis(damp, 0, base, 3), "D_OM_IS_B": _same_axis(damp, 1, base, 4)}
     consts = {
@@ -246,8 +269,10 @@ def step_flops(model, counts):
     block_ail = ka[0] * ka[1] * ka[2] * 6 * 2
     win_base = kb[2] * kb[3] * (1 + kb[4] * 6 * 2)
     win_ail = ka[1] * ka[2] * 6 * 2
-    it = basis(kb[4]) + (0 if np.array_equal(ail.knots[2], base.knots[4]) else basis(ka[2])) \
-        + 2 * 2 * (kb[4] + ka[2]) + 15
+    # an iteration: 2 clamps, 4 compares, 2 offsets, 4 Horner polynomials, the alpha-dot formula
+    it = 4 + 4 + 2 + 2 * 2 * (kb[4] - 1 + ka[2] - 1) + 15
+    poly = 2 * 2 * (kb[4] ** 2 + ka[2] ** 2)  # cell polynomials of (Cx, Cz), per window fetched
+    win_base += poly
     per_f = (basis(kb[2]) + basis(kb[3]) + basis(ka[1]) + basis(kd[0])  # beta, alpha bases
              + basis(kb[4]) + basis(ka[2]) + basis(kd[1])  # final Omega* bases
              + 2 * 6 * (kb[4] + ka[2]) + kd[0] * (1 + kd[1] * md * 2)  # final coefficients, damping
@@ -485,6 +510,30 @@ static void sf_omega(spin_fast_ws* ws, sf_stage* st, double om) {
   if (ioa != st->ioa) { sf_ail_window(ws, st->iaa, st->naa, ioa, st->wa); st->ioa = ioa; }
 }
 
+/* (Cx, Cz) of the current Omega* cells as polynomials in (Omega* - cell start): px, pz from the
+ * windows and the cells' basis polynomials; lo, hi bound the Omega* where they hold. */
+typedef struct { double px[4], pz[4], lo, hi, alo, ahi, apx[4], apz[4]; } sf_poly;
+
+static void sf_cell_poly(const sf_stage* st, sf_poly* py) {
+  int j, p;
+  const double* mb = B_OM_P + st->io * KB_OM * KB_OM;
+  const double* ma = A_OM_P + st->ioa * KA_OM * KA_OM;
+  for (p = 0; p < KB_OM; ++p) {
+    double x = 0.0, z = 0.0;
+    for (j = 0; j < KB_OM; ++j) { x += st->wb[j * 6 + SF_IX] * mb[j * KB_OM + p]; z += st->wb[j * 6 + SF_IZ] * mb[j * KB_OM + p]; }
+    py->px[p] = x; py->pz[p] = z;
+  }
+  for (p = 0; p < KA_OM; ++p) {
+    double x = 0.0, z = 0.0;
+    for (j = 0; j < KA_OM; ++j) { x += st->wa[j * 6 + SF_IX] * ma[j * KA_OM + p]; z += st->wa[j * 6 + SF_IZ] * ma[j * KA_OM + p]; }
+    py->apx[p] = x; py->apz[p] = z;
+  }
+  py->lo = B_OM_T[st->io + B_OM_K]; py->hi = B_OM_T[st->io + B_OM_K + 1];
+  py->alo = A_OM_T[st->ioa + A_OM_K]; py->ahi = A_OM_T[st->ioa + A_OM_K + 1];
+  if (py->hi == B_OM_T[B_OM_N]) py->hi = INFINITY;  /* clamped inputs: the last cell is closed */
+  if (py->ahi == A_OM_T[A_OM_N]) py->ahi = INFINITY;
+}
+
 static double sf_coef(const sf_stage* st, int out) {
   double s = 0.0, a = 0.0;
   int k;
@@ -529,11 +578,23 @@ int spin_f_fast(spin_fast_ws* ws, const double* x, const double* u, double* xdot
 
   /* alpha-dot fixed point, as SpinModel._terms: Omega* -> (Cx, Cz) -> alpha-dot -> Omega */
   const double vcb2 = (V * V) * (cb * cb), tanb = tan(be), kin = tanb * (p * ca_ + r * sa);
+  /* each iterate evaluates the cell polynomials (Horner); one that leaves the cells refetches */
   double Omega = proj;
+  sf_poly py;
+  py.lo = INFINITY; py.hi = -INFINITY; py.alo = INFINITY; py.ahi = -INFINITY;
   for (it = 0; it < SF_NIT; ++it) {
-    sf_omega(ws, &st, Omega * b / (2 * V));
-    const double axx = ax_na + lift_factor * sf_coef(&st, SF_IX);
-    const double azz = az_na + lift_factor * sf_coef(&st, SF_IZ);
+    const double om = fmin(fmax(Omega * b / (2 * V), B_OM_T[B_OM_K]), B_OM_T[B_OM_N]);
+    const double oma = fmin(fmax(Omega * b / (2 * V), A_OM_T[A_OM_K]), A_OM_T[A_OM_N]);
+    if (!(om >= py.lo && om < py.hi && oma >= py.alo && oma < py.ahi)) {
+      sf_omega(ws, &st, om);
+      sf_cell_poly(&st, &py);
+    }
+    const double sb_ = om - py.lo, sa_ = oma - py.alo;
+    double cx = py.px[KB_OM - 1], cz = py.pz[KB_OM - 1], ax = py.apx[KA_OM - 1], az = py.apz[KA_OM - 1];
+    for (i = KB_OM - 2; i >= 0; --i) { cx = cx * sb_ + py.px[i]; cz = cz * sb_ + py.pz[i]; }
+    for (i = KA_OM - 2; i >= 0; --i) { ax = ax * sa_ + py.apx[i]; az = az * sa_ + py.apz[i]; }
+    const double axx = ax_na + lift_factor * (cx + ax);
+    const double azz = az_na + lift_factor * (cz + az);
     const double ad = q + (ub * azz - wb * axx) / vcb2 - kin;
     Omega = proj - ad * sb;
   }
