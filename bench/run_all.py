@@ -4,7 +4,8 @@
 
 Rows (see bench/README.md):
 
-1. one RK4 step (dt 0.01): generated C in a C loop, CasADi VM (``map(1000)``, per step),
+1. one RK4 step (dt 0.01): generated C in a C loop, the fast C step (``spin_rk4_fast``) in a C
+   loop, CasADi VM (``map(1000)``, per step),
    JSBSim ``run()`` (c172x and the linear-aero twin tests/jsbsim_model) called from Python;
 2. 70 s: ``run_manoeuvre`` of problems/hill_martin_manoeuvre.toml (trim, stall search,
    pre-stall and main simulation; the aircraft tables loaded once before), the bare main
@@ -241,6 +242,10 @@ def main(argv=None):
     ref70 = jc["flight"]
     rows = [  # (section, what, median, unit-kind, repeats, ratio, ratio meaning)
         ("1", "generated C RK4 step (C loop)", c, "t", R["steps"], 1.0, "/ C step"),
+        ("1", "fast C RK4 step spin_rk4_fast (C loop)", st["fast_step_s"], "t", R["steps"], st["fast_step_s"] / c,
+         "/ C step"),
+        ("1", "  JSBSim c172x step / fast C step", jc["step"] / st["fast_step_s"], "x", R["steps"],
+         jc["step"] / st["fast_step_s"], "target >= 2"),
         ("1", "CasADi VM RK4 step (map(1000), per step)", vm, "t", R["steps"], vm / c, "/ C step"),
         ("1", "CasADi VM RK4 step (one Python call)", st["vm_single_s"], "t", 200, st["vm_single_s"] / c, "/ C step"),
         ("1", "JSBSim c172x run() step (dt 1/120)", jc["step"], "t", R["jsbsim"], jc["step"] / c, "/ C step"),
@@ -250,6 +255,8 @@ def main(argv=None):
         ("2", "bare simulate (CVODES) main 70 s call", man["simulate_s"], "t", R["manoeuvre"],
          man["simulate_s"] / ref70, "/ JSBSim c172x 70 s"),
         ("2", "generated C RK4, 7000 steps", st["c_70_s"], "t", R["steps"], st["c_70_s"] / ref70, "/ JSBSim c172x 70 s"),
+        ("2", "fast C RK4, 7000 steps", st["fast_70_s"], "t", R["steps"], st["fast_70_s"] / ref70,
+         "/ JSBSim c172x 70 s"),
         ("2", "CasADi VM mapaccum(7000)", st["vm_70_s"], "t", 3, st["vm_70_s"] / ref70, "/ JSBSim c172x 70 s"),
         ("2", "JSBSim c172x flying 70 s (8400 run())", ref70, "t", R["jsbsim"], 1.0, "/ JSBSim c172x 70 s"),
         ("2", "JSBSim spin_linear flying 70 s (8400 run())", jl["flight"], "t", R["jsbsim"], jl["flight"] / ref70,
@@ -314,10 +321,11 @@ def main(argv=None):
         "what": "spin_ocp benchmarks side by side, one run; SYNTHETIC Wamira-like tables",
         "mode": "quick" if q else "default", "total_wall_s": total, "machine": machine, "repeats": R,
         "medians": {
-            "rk4_step_s": {"c_loop": c, "casadi_vm_map1000": vm, "casadi_vm_single_call": st["vm_single_s"],
+            "rk4_step_s": {"c_loop": c, "fast_c_loop": st["fast_step_s"], "casadi_vm_map1000": vm, "casadi_vm_single_call": st["vm_single_s"],
                            "jsbsim_c172x_run": jc["step"], "jsbsim_spin_linear_run": jl["step"]},
             "sim_70s_s": {"run_manoeuvre": man["run_manoeuvre_s"], "simulate_cvodes": man["simulate_s"],
-                          "c_rk4_7000": st["c_70_s"], "casadi_vm_mapaccum7000": st["vm_70_s"],
+                          "c_rk4_7000": st["c_70_s"], "fast_c_rk4_7000": st["fast_70_s"],
+                          "casadi_vm_mapaccum7000": st["vm_70_s"],
                           "jsbsim_c172x": jc["flight"], "jsbsim_spin_linear": jl["flight"]},
             "spin_trim_s": {"ipopt_exact": ip["median_time_s"], "scipy_least_squares_fd": sp["median_time_s"]},
             "recovery_solve_s": {f"{r['N']}_{'compiled' if r['compile'] else 'vm'}": r["median_solve_time_s"]
@@ -331,6 +339,8 @@ def main(argv=None):
         },
         "ratios": {
             "vm_over_c_step": vm / c, "jsbsim_c172x_over_c_step": jc["step"] / c,
+            "c_over_fast_c_step": c / st["fast_step_s"], "jsbsim_c172x_over_fast_c_step": jc["step"] / st["fast_step_s"],
+            "fast_vs_c_70s_max_gap": st["fast_vs_c_70s_max_gap"],
             "jsbsim_spin_linear_over_c_step": jl["step"] / c, "vm_over_c_70s": st["vm_70_s"] / st["c_70_s"],
             "run_manoeuvre_over_jsbsim_c172x_70s": man["run_manoeuvre_s"] / ref70,
             "simulate_over_jsbsim_c172x_70s": man["simulate_s"] / ref70,

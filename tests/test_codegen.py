@@ -196,3 +196,22 @@ def test_cli_generates(tmp_path, capsys):
     assert (tmp_path / codegen.C_FILE).exists() and (tmp_path / codegen.HEADER).exists()
     assert main(["codegen", "--out", str(tmp_path)]) == 2  # exists, no --force
     assert "--force" in capsys.readouterr().err
+
+
+def test_fast_step_from_the_same_folder(aircraft, built, functions):
+    """``make`` also builds the fast step; it equals the compiled CasADi ``spin_rk4`` (C vs C),
+    pointwise to 1e-12 relative with a floor at 1e-3 of each component's range."""
+    from spin_ocp.codegen_fast import FastStep
+
+    out, paths = built
+    assert (out / codegen.FAST_LIBRARY).exists() and paths["fast_c"].exists()
+    _, ext = functions
+    X, U = random_points(aircraft, n=300, seed=12)
+    R = np.asarray(ext["spin_rk4"].map(X.shape[1])(X, U, 0.01))
+    fast = FastStep(out)
+    C = np.stack([fast.rk4(X[:, k], U[:, k], 0.01) for k in range(X.shape[1])], axis=1)
+    floor = 1e-3 * np.abs(R).max(axis=1, keepdims=True)
+    assert np.all(np.abs(C - R) <= RTOL * np.maximum(np.abs(R), floor))
+    proc = subprocess.run([str(out / "bench_rk4_fast"), "100", "1"], capture_output=True, text=True,
+                          timeout=60, cwd=out)
+    assert proc.returncode == 0 and "ns_per_step" in proc.stdout, proc.stderr
