@@ -117,6 +117,27 @@ def c_final_state(out, x0, u0):
     return next([float(v) for v in ln.split()[1:]] for ln in lines if ln.startswith("final"))
 
 
+def fast_gap_70s(ctx, every=50):
+    """Gap of 7000 fast steps to CasADi's ``spin_rk4.mapaccum(7000)`` (the same step on the VM),
+    for the starboard spin and its mirror image: t (s) and max over components of
+    |fast - casadi| / (range of the component over the run), every ``every`` steps."""
+    from spin_ocp.codegen_fast import FastStep
+    from spin_ocp.dynamics import SpinModel
+
+    model = SpinModel(ctx["aircraft"])
+    fast = FastStep(ctx["out"])
+    sim = ctx["funs"]["spin_rk4"].mapaccum(N_STEPS_70)
+    out = {"t_s": [0.01 * k for k in range(every, N_STEPS_70 + 1, every)]}
+    for name, (x, u) in (("starboard", (ctx["x0"], ctx["u0"])),
+                         ("port", (model.mirror_state(ctx["x0"]), model.mirror_control(ctx["u0"])))):
+        fast.reset()
+        F = fast.simulate(x, u, 0.01, N_STEPS_70)[1:]
+        R = np.asarray(sim(x, u, 0.01)).T
+        gap = (np.abs(F - R) / np.abs(R).max(axis=0)).max(axis=1)
+        out[name] = [float(np.max(gap[:k])) for k in range(every, N_STEPS_70 + 1, every)]
+    return out
+
+
 def bench_vm(funs, x0, u0, repeats=7):
     rk4 = funs["spin_rk4"]
     F = rk4.map(1000)
@@ -418,6 +439,9 @@ def main(argv=None):
                               "fraction_of_scalar_peak": ff["flops_per_step"] / fast_step / peak,
                               "flops_ratio_casadi_over_fast": fl["rk4_flops"] / ff["flops_per_step"]}
     res["fast_vs_c_70s_max_gap"] = m["fast_vs_c_70s_max_gap"]
+    res["fast_vs_casadi_gap_70s"] = fast_gap_70s(ctx)
+    print("fast vs CasADi spin_rk4 over 70 s (max gap / component range): starboard spin "
+          f"{res['fast_vs_casadi_gap_70s']['starboard'][-1]:.2g}, port spin {res['fast_vs_casadi_gap_70s']['port'][-1]:.2g}")
     print(f"fast step arithmetic: {ff['flops_per_step']:,.0f} flops per RK4 step ({fl['rk4_flops'] / ff['flops_per_step']:.1f}x "
           f"fewer; {ff['blocks_per_step']:.4f} blocks rebuilt per step over 70 s); "
           f"{res['arithmetic_fast']['achieved_flops_per_s'] / 1e9:.2f} GFLOP/s = "

@@ -3,8 +3,8 @@
 The CasADi-generated ``spin_rk4`` (:mod:`spin_ocp.codegen`) evaluates every table in full in
 each of its 4 ``f`` calls and contracts the 5-D base table again for the alpha-dot loop. This
 module writes a hand-structured C evaluator of the same model (``spin_ocp_fast.c`` /
-``spin_ocp_fast.h``; knots and spline coefficients as ``static const`` arrays) that does the
-same arithmetic in less work:
+``spin_ocp_fast.h``; knots and spline coefficients as ``static const`` arrays) that computes
+the same function with far less arithmetic:
 
 1. the B-spline basis of each axis is evaluated once per input (de Boor) and shared by all
    outputs; the alpha-dot loop and the final coefficients reuse them;
@@ -15,13 +15,17 @@ same arithmetic in less work:
    new cell computes its block again (exact, only slower);
 3. each ``f`` contracts its cached block over beta and alpha to the Omega* coefficients of the
    cell (a 1-D window, all 6 outputs) and runs the alpha-dot fixed point on that window with the
-   same iteration count and formulas as :class:`~spin_ocp.dynamics.SpinModel`; an iterate that
-   leaves the Omega* cell fetches that cell's window.
+   same iteration count as :class:`~spin_ocp.dynamics.SpinModel`: on one Omega* cell the spline
+   is a polynomial, so each iterate evaluates the cell's (Cx, Cz) polynomials (power form, by
+   Horner) and the map Omega* -> Omega* is multiplied out into an affine function of (Cx, Cz);
+   the last iterate uses the model's formulas as written, and an iterate that leaves the cell
+   fetches that cell's window. The final coefficients use the de Boor basis.
 
-The rigid-body part mirrors ``SpinModel._terms`` formula by formula. Only the summation order of
-the spline contractions differs from CasADi's, so results agree to rounding (the tests ask
-1e-12 relative). The workspace holds counters of the work done, from which
-:func:`step_flops` counts the arithmetic of a run.
+The rigid-body part mirrors ``SpinModel._terms`` formula by formula. The arithmetic is the
+model's, regrouped (summation order of the contractions, the power form of the Omega* cell,
+the multiplied-out loop map), so results agree to rounding: the tests ask 1e-12 relative.
+The workspace holds counters of the work done, from which :func:`step_flops` counts the
+arithmetic of a run.
 
 Refused (:class:`~spin_ocp.codegen.CodegenError`): models that are not the default table model
 (another aero object, gravity or aerodynamics switched off, another density function).
@@ -113,7 +117,7 @@ def _same_axis(a, i, b, j):
 def c_text(model):
     """(header, source) of the fast evaluator of ``model`` (a default table SpinModel)."""
     from .aero import XZ
-    from .atmosphere import LAPSE_KPM, RHO0_KGPM3, T0_K, _EXP
+    from .atmosphere import _EXP, LAPSE_KPM, RHO0_KGPM3, T0_K
     from .dynamics import QUAT_GAIN
     from .units import G0
 
@@ -175,7 +179,7 @@ def build(out, opt="-O3", timeout=300):
         raise _error(f"{out / FAST_C} does not exist; write it with spin_ocp.codegen_fast.write or "
                      f"'spin-ocp codegen --out {out}'")
     cmd = ["gcc", opt, "-fPIC", "-shared", "-o", FAST_LIBRARY, FAST_C, "-lm"]
-    proc = subprocess.run(cmd, cwd=out, capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(cmd, cwd=out, capture_output=True, text=True, timeout=timeout, check=False)
     if proc.returncode != 0:
         raise _error(f"'{' '.join(cmd)}' failed in {out}:\n{proc.stderr[-2000:]}")
     return out / FAST_LIBRARY
@@ -246,7 +250,9 @@ class FastStep:
 
 
 # --- arithmetic count ----------------------------------------------------------------------------
-RIGID_BODY_FLOPS = 330  #: per f, counted from the C: atmosphere, trig, DCM, forces, 3x3 products, xdot
+#: per f, counted by hand from the C (a sine or a pow counts 1): atmosphere, trig, DCM, the alpha-dot
+#: loop's affine map and last iterate, forces, 3x3 products, xdot
+RIGID_BODY_FLOPS = 350
 
 
 def step_flops(model, counts):
@@ -269,8 +275,8 @@ def step_flops(model, counts):
     block_ail = ka[0] * ka[1] * ka[2] * 6 * 2
     win_base = kb[2] * kb[3] * (1 + kb[4] * 6 * 2)
     win_ail = ka[1] * ka[2] * 6 * 2
-    # an iteration: 2 clamps, 4 compares, 2 offsets, 4 Horner polynomials, the alpha-dot formula
-    it = 4 + 4 + 2 + 2 * 2 * (kb[4] - 1 + ka[2] - 1) + 15
+    # an iteration: 2 clamps, 4 compares, 2 offsets, 4 Horner polynomials, the affine update
+    it = 4 + 4 + 2 + 2 * 2 * (kb[4] - 1 + ka[2] - 1) + 6
     poly = 2 * 2 * (kb[4] ** 2 + ka[2] ** 2)  # cell polynomials of (Cx, Cz), per window fetched
     win_base += poly
     per_f = (basis(kb[2]) + basis(kb[3]) + basis(ka[1]) + basis(kd[0])  # beta, alpha bases
@@ -578,13 +584,18 @@ int spin_f_fast(spin_fast_ws* ws, const double* x, const double* u, double* xdot
 
   /* alpha-dot fixed point, as SpinModel._terms: Omega* -> (Cx, Cz) -> alpha-dot -> Omega */
   const double vcb2 = (V * V) * (cb * cb), tanb = tan(be), kin = tanb * (p * ca_ + r * sa);
-  /* each iterate evaluates the cell polynomials (Horner); one that leaves the cells refetches */
-  double Omega = proj;
+  /* Each iterate evaluates the Omega* cells' polynomials (Horner); one that leaves a cell
+   * refetches. Between iterates Omega* -> Omega* is affine in (Cx, Cz): om' = o0 + ox Cx + oz Cz
+   * (the formulas above, multiplied out); the last iterate uses them as written. */
+  const double kom = b / (2 * V), gk = kom * sb * lift_factor / vcb2;
+  const double o0 = kom * (proj - sb * (q - kin + (ub * az_na - wb * ax_na) / vcb2));
+  const double ox = gk * wb, oz = -gk * ub;
+  double Omega = proj, om_it = proj * kom;
   sf_poly py;
   py.lo = INFINITY; py.hi = -INFINITY; py.alo = INFINITY; py.ahi = -INFINITY;
   for (it = 0; it < SF_NIT; ++it) {
-    const double om = fmin(fmax(Omega * b / (2 * V), B_OM_T[B_OM_K]), B_OM_T[B_OM_N]);
-    const double oma = fmin(fmax(Omega * b / (2 * V), A_OM_T[A_OM_K]), A_OM_T[A_OM_N]);
+    const double om = fmin(fmax(om_it, B_OM_T[B_OM_K]), B_OM_T[B_OM_N]);
+    const double oma = fmin(fmax(om_it, A_OM_T[A_OM_K]), A_OM_T[A_OM_N]);
     if (!(om >= py.lo && om < py.hi && oma >= py.alo && oma < py.ahi)) {
       sf_omega(ws, &st, om);
       sf_cell_poly(&st, &py);
@@ -593,14 +604,18 @@ int spin_f_fast(spin_fast_ws* ws, const double* x, const double* u, double* xdot
     double cx = py.px[KB_OM - 1], cz = py.pz[KB_OM - 1], ax = py.apx[KA_OM - 1], az = py.apz[KA_OM - 1];
     for (i = KB_OM - 2; i >= 0; --i) { cx = cx * sb_ + py.px[i]; cz = cz * sb_ + py.pz[i]; }
     for (i = KA_OM - 2; i >= 0; --i) { ax = ax * sa_ + py.apx[i]; az = az * sa_ + py.apz[i]; }
-    const double axx = ax_na + lift_factor * (cx + ax);
-    const double azz = az_na + lift_factor * (cz + az);
-    const double ad = q + (ub * azz - wb * axx) / vcb2 - kin;
-    Omega = proj - ad * sb;
+    if (it < SF_NIT - 1) {
+      om_it = o0 + ox * (cx + ax) + oz * (cz + az);
+    } else {
+      const double axx = ax_na + lift_factor * (cx + ax);
+      const double azz = az_na + lift_factor * (cz + az);
+      const double ad = q + (ub * azz - wb * axx) / vcb2 - kin;
+      Omega = proj - ad * sb;
+    }
   }
   ws->count[1] += SF_NIT;
   const double om_star = Omega * b / (2 * V);
-  sf_omega(ws, &st, om_star);
+  sf_omega(ws, &st, om_star);  /* the final coefficients by the de Boor basis, all 6 outputs */
   for (i = 0; i < 6; ++i) coef[i] = sf_coef(&st, i);
 
   /* damping table at (alpha, Omega*) */
