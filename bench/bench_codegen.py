@@ -92,13 +92,14 @@ def bench_c(out, x0, u0, repeats=7):
 
 def bench_fast(out, x0, u0, repeats=7):
     """Median ns per ``spin_rk4_fast`` step (2000 steps), median s of 7000 steps, the work
-    counters and the final state of the last 7000-step run (fresh workspace per run)."""
+    counters and the final state of the last 7000-step run (fresh workspace per run), and the
+    median ns per step and counters with the elevator changing every step (blocks rebuilt)."""
     from spin_ocp.codegen_fast import COUNTERS
 
     (out / "bench_state.txt").write_text(" ".join(f"{v:.17g}" for v in [*x0, *u0]) + "\n")
 
-    def times(n):
-        lines = run([str(out / "bench_rk4_fast"), str(n), str(repeats), "0.01"], out).splitlines()
+    def times(n, *mode):
+        lines = run([str(out / "bench_rk4_fast"), str(n), str(repeats), "0.01", *mode], out).splitlines()
         ns = [float(ln.split()[1]) for ln in lines if ln.startswith("ns_per_step")]
         tot = [float(ln.split()[3]) for ln in lines if ln.startswith("ns_per_step")]
         counts = next(dict(zip(COUNTERS, map(int, ln.split()[1:]))) for ln in lines if ln.startswith("counts"))
@@ -107,7 +108,9 @@ def bench_fast(out, x0, u0, repeats=7):
 
     ns, _, _, _ = times(2000)
     _, tot70, counts, final = times(N_STEPS_70)
-    return statistics.median(ns), statistics.median(tot70), counts, final
+    ns_changing, _, counts_changing, _ = times(2000, "changing")
+    return (statistics.median(ns), statistics.median(tot70), counts, final, statistics.median(ns_changing),
+            counts_changing)
 
 
 def c_final_state(out, x0, u0):
@@ -349,13 +352,15 @@ def measure_steps(ctx, repeats=7, jsbsim_repeats=5, with_jsbsim=True):
     c_70_s / vm_70_s: 7000 steps (70 s); vm_single_s: one Python call of one step.
     """
     c_step, c_70 = bench_c(ctx["out"], ctx["x0"], ctx["u0"], repeats=repeats)
-    fast_step, fast_70, counts, fast_final = bench_fast(ctx["out"], ctx["x0"], ctx["u0"], repeats=repeats)
+    fast_step, fast_70, counts, fast_final, fast_changing, counts_changing = bench_fast(
+        ctx["out"], ctx["x0"], ctx["u0"], repeats=repeats)
     c_final = c_final_state(ctx["out"], ctx["x0"], ctx["u0"])
     vm_step, vm_70, vm_single = bench_vm(ctx["funs"], ctx["x0"], ctx["u0"], repeats=repeats)
     js = bench_jsbsim(repeats=jsbsim_repeats) if with_jsbsim else None
     gap = np.abs(np.subtract(fast_final, c_final)) / np.maximum(np.abs(c_final), 1.0)
     return {"c_step_s": c_step * 1e-9, "c_70_s": c_70, "fast_step_s": fast_step * 1e-9, "fast_70_s": fast_70,
             "fast_counts_7000": counts, "fast_vs_c_70s_max_gap": float(gap.max()),
+            "fast_step_changing_controls_s": fast_changing * 1e-9, "fast_counts_changing_2000": counts_changing,
             "vm_step_s": vm_step, "vm_70_s": vm_70, "vm_single_s": vm_single, "jsbsim": js}
 
 
@@ -384,7 +389,9 @@ def main(argv=None):
         "machine": machine_info(),
         "aircraft": aircraft.name, "label": aircraft.label,
         "codegen": {"c_file_bytes": c_size, "generate_s": t_gen, "make_O3_s": t_build},
-        "rk4_step_s": {"c_loop": c_step * 1e-9, "fast_c_loop": fast_step, "casadi_vm_map1000": vm_step,
+        "rk4_step_s": {"c_loop": c_step * 1e-9, "fast_c_loop": fast_step,
+                       "fast_c_loop_changing_controls": m["fast_step_changing_controls_s"],
+                       "casadi_vm_map1000": vm_step,
                        "casadi_single_python_call": vm_single,
                        "jsbsim_run_python": js["step_s"] if js else None},
         "sim_70s_s": {"c_rk4_dt0.01": c_70, "fast_c_rk4_dt0.01": fast_70, "casadi_vm_mapaccum7000": vm_70,
@@ -408,6 +415,8 @@ def main(argv=None):
     print(f"{'generated C, C loop (dt 0.01)':34s}{c_step / 1e3:11.2f} us{c_70 * 1e3:15.2f} ms")
     print(f"{'fast C spin_rk4_fast, C loop':34s}{fast_step * 1e6:11.2f} us{fast_70 * 1e3:15.2f} ms"
           f"   C/fast = {ratios['c_over_fast_step']:.2f} per step")
+    print(f"{'  the same, elevator changing':34s}{m['fast_step_changing_controls_s'] * 1e6:11.2f} us"
+          f"{'':18s}   blocks rebuilt every step (worst case of the cache)")
     print(f"{'CasADi VM map(1000)/mapaccum':34s}{vm_step * 1e6:11.2f} us{vm_70 * 1e3:15.2f} ms"
           f"   VM/C = {ratios['vm_over_c_step']:.2f} per step, {ratios['vm_over_c_70s']:.2f} per 70 s")
     print(f"{'CasADi one Python call':34s}{vm_single * 1e6:11.2f} us")
@@ -439,6 +448,10 @@ def main(argv=None):
                               "fraction_of_scalar_peak": ff["flops_per_step"] / fast_step / peak,
                               "flops_ratio_casadi_over_fast": fl["rk4_flops"] / ff["flops_per_step"]}
     res["fast_vs_c_70s_max_gap"] = m["fast_vs_c_70s_max_gap"]
+    fc = codegen_fast.step_flops(SpinModel(aircraft), m["fast_counts_changing_2000"])
+    res["arithmetic_fast_changing_controls"] = fc
+    print(f"fast step, elevator changing every step: {fc['flops_per_step']:,.0f} flops per step "
+          f"({fc['blocks_per_step']:.1f} blocks rebuilt per step)")
     res["fast_vs_casadi_gap_70s"] = fast_gap_70s(ctx)
     print("fast vs CasADi spin_rk4 over 70 s (max gap / component range): starboard spin "
           f"{res['fast_vs_casadi_gap_70s']['starboard'][-1]:.2g}, port spin {res['fast_vs_casadi_gap_70s']['port'][-1]:.2g}")

@@ -2,7 +2,8 @@
 
     python bench/plot_fast_step.py [--json bench/results/codegen.json] [--out docs/figures/fast_step.png]
 
-Left: one RK4 step, CasADi-generated C, the fast C step and JSBSim c172x (same run).
+Left: one RK4 step, CasADi-generated C, the fast C step (also with the elevator changing every
+step, so its cached blocks are rebuilt every step) and JSBSim c172x (same run).
 Middle: flops per RK4 step of both C steps. Right: the gap between 7000 fast steps and CasADi's
 step over 70 s of the spin, both spin directions (round-off growth).
 """
@@ -28,11 +29,13 @@ def main(argv=None):
 
     d = json.loads(Path(args.json).read_text())
     st = d["rk4_step_s"]
-    labels = ["CasADi C spin_rk4", "fast C spin_rk4_fast", "JSBSim c172x run()"]
-    vals = [1e6 * st["c_loop"], 1e6 * st["fast_c_loop"], 1e6 * st["jsbsim_run_python"]]
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    labels = ["CasADi C spin_rk4", "fast C spin_rk4_fast", "fast C, de changing\nevery step",
+              "JSBSim c172x run()"]
+    vals = [1e6 * st["c_loop"], 1e6 * st["fast_c_loop"], 1e6 * st["fast_c_loop_changing_controls"],
+            1e6 * st["jsbsim_run_python"]]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.0))
     ax = axes[0]
-    bars = ax.barh(labels, vals, color=["#888888", "#1f77b4", "#ff7f0e"])
+    bars = ax.barh(labels, vals, color=["#888888", "#1f77b4", "#6baed6", "#ff7f0e"])
     ax.bar_label(bars, [f"{v:.1f} µs" for v in vals], padding=3)
     ax.set_xlabel("one step, µs (median)")
     ax.set_xlim(0, 1.25 * max(vals))
@@ -42,7 +45,8 @@ def main(argv=None):
     fl = [d["arithmetic"]["rk4_flops"], d["arithmetic_fast"]["flops_per_step"]]
     bars = ax.barh(labels[:2], fl, color=["#888888", "#1f77b4"])
     ax.bar_label(bars, [f"{v:,.0f}" for v in fl], padding=3)
-    ax.set_xlabel("flops per RK4 step")
+    ax.set_xlabel("flops per RK4 step (thousands)")
+    ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v / 1000:.0f}"))
     ax.set_xlim(0, 1.3 * max(fl))
     ax.invert_yaxis()
     ax.set_title("arithmetic")
@@ -52,7 +56,7 @@ def main(argv=None):
         ax.semilogy(g["t_s"], g[name], label=f"{name} spin")
     ax.axhline(1e-12, color="k", lw=0.8, ls="--", label="1e-12")
     ax.set_xlabel("t, s")
-    ax.set_ylabel("max |fast − CasADi| / range")
+    ax.set_ylabel("max so far of |fast − CasADi| / range")
     ax.set_title("70 s of the spin, dt 0.01 s")
     ax.legend(loc="lower right")
     fig.tight_layout()

@@ -258,8 +258,9 @@ RIGID_BODY_FLOPS = 350
 def step_flops(model, counts):
     """Flops of the work in ``counts`` (see :data:`COUNTERS`) and per RK4 step, a dict.
 
-    Counts per event from the loop sizes: a de Boor basis of degree k costs 3 (k+1)^2 - 1 (with
-    its division), a multiply-add 2. ``RIGID_BODY_FLOPS`` is the rest of one f, counted by hand.
+    Counts per event from the loop sizes: a de Boor basis of degree k costs 2 + 2k + 5k(k+1)/2
+    (a division counts 1), a multiply-add 2. ``RIGID_BODY_FLOPS`` is the rest of one f, counted
+    by hand.
     """
     aero = model.aero
     base, ail, damp = aero.base, aero.aileron, aero.damping_table
@@ -268,8 +269,9 @@ def step_flops(model, counts):
     kd = [d + 1 for d in damp.degrees]
     md = len(damp.outputs)
 
-    def basis(s):
-        return 3 * s * s - 1
+    def basis(s):  # clamp (2), then per level j = 1..k: 2 offsets and j x (add, divide, 2 multiply, add)
+        k = s - 1
+        return 2 + 2 * k + 5 * k * (k + 1) // 2
 
     block_base = kb[0] * kb[1] * (1 + kb[2] * kb[3] * kb[4] * 6 * 2)
     block_ail = ka[0] * ka[1] * ka[2] * 6 * 2
@@ -706,9 +708,12 @@ int spin_simulate_fast(spin_fast_ws* ws, double* x0, const double* u, double dt,
 }
 """
 
-BENCH_TEXT = r"""/* bench_rk4_fast.c -- time spin_rk4_fast in a C loop. Usage: bench_rk4_fast [n_steps] [repeats] [dt]
+BENCH_TEXT = r"""/* bench_rk4_fast.c -- time spin_rk4_fast in a C loop.
+ * Usage: bench_rk4_fast [n_steps] [repeats] [dt] [changing]
  * Same input (bench_state.txt: x[13] u[4]) and output lines as bench_rk4, plus the work counters.
- * The workspace is fresh for each repeat (its block cache starts empty).
+ * The workspace is fresh for each repeat (its block cache starts empty). With a 4th argument
+ * "changing" the elevator alternates by 1e-3 rad every step, so every step rebuilds its blocks
+ * (the worst case of the cache: controls that change every step).
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -726,7 +731,8 @@ int main(int argc, char** argv) {
   long n_steps = argc > 1 ? atol(argv[1]) : 7000;
   int repeats = argc > 2 ? atoi(argv[2]) : 5;
   double dt = argc > 3 ? atof(argv[3]) : 0.01;
-  double x0[13], u[4], x[13];
+  int changing = argc > 4 && strcmp(argv[4], "changing") == 0;
+  double x0[13], u[4], x[13], ua[4];
   long k, cnt[SPIN_FAST_NCOUNT];
   int r;
   static spin_fast_ws ws;
@@ -742,7 +748,11 @@ int main(int argc, char** argv) {
     spin_fast_init(&ws);
     memcpy(x, x0, sizeof(x));
     double t0 = now();
-    for (k = 0; k < n_steps; ++k) spin_rk4_fast(&ws, x, u, dt, x);
+    memcpy(ua, u, sizeof(ua));
+    for (k = 0; k < n_steps; ++k) {
+      if (changing) ua[0] = u[0] + ((k & 1) ? 1e-3 : 0.0);
+      spin_rk4_fast(&ws, x, ua, dt, x);
+    }
     double t1 = now();
     printf("ns_per_step %.6g total_s %.6g\n", 1e9 * (t1 - t0) / n_steps, t1 - t0);
   }
