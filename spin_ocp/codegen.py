@@ -305,6 +305,8 @@ def header_text(aircraft, funs):
  *   spin_rk4:   one classical Runge-Kutta 4 step of length dt (s) with u held constant.
  *   spin_residual (if present): z = (V, alpha, beta, Omega, theta, phi), u[4], altitude[1]
  *              -> res[6], the steady-spin trim residual of spin_ocp.spin.trim.
+ *   The same RK4 step, about 10x cheaper and equal to rounding: spin_rk4_fast in
+ *   spin_ocp_fast.h (library libspin_ocp_fast.so; a caller-owned workspace, no CasADi convention).
 """ + (f" * Not generated here: {', '.join(missing)} (see manifest.json notes).\n" if missing else "") + f""" */
 #ifndef SPIN_OCP_MODEL_H
 #define SPIN_OCP_MODEL_H
