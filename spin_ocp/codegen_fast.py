@@ -79,14 +79,14 @@ def _arr(name, values):
     return f"static const double {name}[{len(vals)}] = {{{body}}};"
 
 
-def _axis_defs(prefix, tab, i):
+def _axis_defs(prefix, tab, i, with_knots=True):
     t = np.asarray(tab.knots[i], float)
     k = tab.degrees[i]
     n = len(t) - k - 1
     lo, hi = tab.domain[i]
     if t[k] != lo or t[n] != hi:
         raise _error(f"table {tab.name}: knots of axis {tab.axes[i]} do not end at its domain")
-    return [f"#define {prefix}_N {n}", f"#define {prefix}_K {k}", _arr(prefix + "_T", t)]
+    return [f"#define {prefix}_N {n}", f"#define {prefix}_K {k}"] + ([_arr(prefix + "_T", t)] if with_knots else [])
 
 
 def cell_polynomials(knots, degree):
@@ -126,16 +126,17 @@ def c_text(model):
     base, ail, damp = aero.base, aero.aileron, aero.damping_table
     g = ac.geometry
     inertia = np.asarray(ac.mass.inertia, float)
+    flags = {"A_AL_IS_B": _same_axis(ail, 1, base, 3), "A_OM_IS_B": _same_axis(ail, 2, base, 4),
+             "D_AL_IS_B": _same_axis(damp, 0, base, 3), "D_OM_IS_B": _same_axis(damp, 1, base, 4)}
+    unused = {"A_AL": flags["A_AL_IS_B"], "D_AL": flags["D_AL_IS_B"], "D_OM": flags["D_OM_IS_B"]}
     defs = []
     for prefix, tab, i in (("B_DE", base, 0), ("B_DR", base, 1), ("B_BE", base, 2), ("B_AL", base, 3),
                            ("B_OM", base, 4), ("A_DA", ail, 0), ("A_AL", ail, 1), ("A_OM", ail, 2),
                            ("D_AL", damp, 0), ("D_OM", damp, 1)):
-        defs += _axis_defs(prefix, tab, i)
+        defs += _axis_defs(prefix, tab, i, with_knots=not unused.get(prefix, False))
     defs += [_arr("B_C", base.coefficients), _arr("A_C", ail.coefficients), _arr("D_C", damp.coefficients),
              _arr("B_OM_P", cell_polynomials(base.knots[4], base.degrees[4])),
              _arr("A_OM_P", cell_polynomials(ail.knots[2], ail.degrees[2]))]
-    flags = {"A_AL_IS_B": _same_axis(ail, 1, base, 3), "A_OM_IS_B": _same_axis(ail, 2, base, 4),
-             "D_AL_IS_B": _same_axis(damp, 0, base, 3), "D_OM_IS_B": _same_axis(damp, 1, base, 4)}
     consts = {
         "SF_NIT": model.iterations, "SF_IX": XZ[0], "SF_IZ": XZ[1], "SF_FULL_DAMPING": int(aero.full_damping),
         "SF_S": g.S_m2, "SF_B": g.b_m, "SF_CBAR": g.cbar_m, "SF_MASS": ac.mass.mass_kg, "SF_G0": G0,
@@ -594,6 +595,7 @@ int spin_f_fast(spin_fast_ws* ws, const double* x, const double* u, double* xdot
   const double ox = gk * wb, oz = -gk * ub;
   double Omega = proj, om_it = proj * kom;
   sf_poly py;
+  memset(&py, 0, sizeof(py));  /* the first iterate always fills it: no cell yet */
   py.lo = INFINITY; py.hi = -INFINITY; py.alo = INFINITY; py.ahi = -INFINITY;
   for (it = 0; it < SF_NIT; ++it) {
     const double om = fmin(fmax(om_it, B_OM_T[B_OM_K]), B_OM_T[B_OM_N]);
