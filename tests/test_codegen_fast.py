@@ -266,3 +266,22 @@ def test_gtm_aircraft(tmp_path_factory):
     X, U = random_points(ac, 300, seed=5)
     R = np.asarray(codegen.build_functions(ac, model)["spin_rk4"].map(X.shape[1])(X, U, DT))
     assert rel_err(fast_batch(fast.rk4, X, U, DT), R).max() <= RTOL
+
+
+@pytest.mark.parametrize("degree", [2, 3])
+def test_cell_polynomials_are_the_bspline_basis(model, degree):
+    """The power-form cell polynomials (used by the alpha-dot loop) equal scipy's B-spline basis."""
+    from scipy.interpolate import BSpline
+
+    tab = model.aero.base
+    t = tab.knots[4] if degree == 3 else tab.knots[0]
+    assert (tab.degrees[4] if degree == 3 else tab.degrees[0]) == degree
+    P = codegen_fast.cell_polynomials(t, degree)
+    n = len(t) - degree - 1
+    for x in np.linspace(t[degree], t[n], 101)[:-1]:
+        i = int(np.searchsorted(t, x, side="right")) - 1
+        c, s = i - degree, x - t[i]
+        got = [np.polyval(P[c, j, ::-1], s) for j in range(degree + 1)]
+        ref = [BSpline(t, np.eye(n)[c + j], degree)(x) for j in range(degree + 1)]
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)
+        assert abs(sum(got) - 1.0) < 1e-14  # partition of unity
