@@ -2,7 +2,8 @@
 
 Stages of :func:`build_fmu`: check the request -> CasADi functions (``spin_f``, ``spin_outputs``
 of :class:`~spin_ocp.dynamics.SpinModel`, named as in :mod:`spin_ocp.codegen`, and their
-forward derivatives) -> C code into a staging folder ``sources/`` -> modelDescription.xml, documentation, licences -> gcc builds
+forward derivatives; and the fast ``spin_f_fast`` of :mod:`spin_ocp.codegen_fast` for the
+co-simulation RK4 substeps) -> C code into a staging folder ``sources/`` -> modelDescription.xml, documentation, licences -> gcc builds
 ``binaries/<platform>/<id>.so`` from exactly those sources -> zip.
 
 The generated Jacobian of :mod:`spin_ocp.codegen` (``spin_f_jac``, 13x17 dense) is not used:
@@ -35,7 +36,7 @@ VERSIONS = {
     "3": {"wrapper": HERE / "fmi3_wrapper.c", "licence": HERE / "fmi3" / "LICENSE.txt",
           "headers": tuple(HERE / "fmi3" / n for n in ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"))},
 }
-SOURCES = ("spin_fmu.c", "spin_fmu_model.c")
+SOURCES = ("spin_fmu.c", "spin_fmu_model.c", "spin_ocp_fast.c")  # the last: co-simulation's RK4 f
 MODEL_BASENAME = "spin_fmu_model"
 KINDS = {"me": ("me",), "cs": ("cs",), "both": ("me", "cs")}
 #: default largest RK4 substep of a co-simulation step, s (see the README's measured agreement)
@@ -143,7 +144,7 @@ def _staging(keep_build, tmp):
 def _write_sources(src, aircraft, ident, version, cfg):
     """Model C, config header, wrapper, core and FMI headers into ``src``; returns the GUID."""
     src.mkdir(parents=True)
-    model_c = _write_model_c(aircraft, src, cfg["directional"])
+    model_c = _write_model_c(aircraft, src, cfg["directional"]) + _write_fast_c(aircraft, src)
     digest = _digest(model_c, cfg["x0"], cfg["u0"], cfg["kinds"], cfg["step"], version)
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"spin_ocp:{ident}:{digest}")) + "}"
     (src / "spin_fmu_config.h").write_text(md.config_header(guid=guid, input_tol=INPUT_TOL, **cfg))
@@ -200,6 +201,18 @@ def _write_model_c(aircraft, src, directional):
     return text
 
 
+def _write_fast_c(aircraft, src):
+    """The fast evaluator of :mod:`spin_ocp.codegen_fast` (``spin_f_fast``, used by the
+    co-simulation RK4 substeps) into ``src``; returns its C text."""
+    from ..codegen_fast import FAST_C, FAST_HEADER, c_text
+    from ..dynamics import SpinModel
+
+    header, text = c_text(SpinModel(aircraft))
+    (src / FAST_HEADER).write_text(header)
+    (src / FAST_C).write_text(text)
+    return text
+
+
 def _digest(model_c, x0, u0, kinds, step, version):
     h = hashlib.sha256(model_c.encode())
     h.update(repr((x0, u0, kinds, step, version)).encode())
@@ -220,7 +233,7 @@ def _write_documentation(root, prov, ident, kinds, directional, step, command, v
     (doc / "index.html").write_text(documentation_html(prov, ident, kinds, directional, step, command, version))
     (doc / "licenses" / "spin_ocp.txt").write_text(
         "The FMI wrapper (sources/spin_fmu.c) and the generated C are part of spin_ocp, BSD-3-Clause.\n"
-        f"The aerodynamic data embedded in sources/spin_fmu_model.c: {prov.statement}\n"
+        f"The aerodynamic data embedded in sources/spin_fmu_model.c and sources/spin_ocp_fast.c: {prov.statement}\n"
         f"Data licence: {prov.licence or 'not stated'}\n" + (f"Notice: {prov.notice}\n" if prov.notice else ""))
     shutil.copy(VERSIONS[version]["licence"], doc / "licenses" / f"fmi{version}_headers.txt")
     for p in prov.notice_files:

@@ -82,7 +82,8 @@ body), north, east, altitude. Inputs: de, dr, da (rad), thrust (N); a value outs
 rk4_step (default {step!r} s) is the largest RK4 substep of a co-simulation step.</p>
 <h2>Rebuilding the binary</h2>
 <p>The C sources are in sources/ (spin_fmu.c is spin_ocp's FMI wrapper, spin_fmu_model.c the
-CasADi-generated dynamics, spin_fmu_core.h the instance and RK4 step, fmi{version}*.h the Modelica Association's FMI {version}.0
+CasADi-generated dynamics, spin_ocp_fast.c the same dynamics for the co-simulation RK4 substeps
+(cached table blocks, equal to rounding), spin_fmu_core.h the instance and RK4 step, fmi{version}*.h the Modelica Association's FMI {version}.0
 headers, BSD-2-Clause):</p>
 <pre>{escape(build_command)}</pre>
 <h2>Licences</h2>

@@ -3,7 +3,8 @@
  * Part of spin_ocp (BSD-3-Clause); copied into the FMU's sources/. Included once by one wrapper
  * (static functions). The model-specific numbers are in spin_fmu_config.h (generated), the
  * dynamics in spin_fmu_model.c (CasADi-generated: spin_f, spin_outputs and, if SPIN_FMU_HAS_FWD,
- * spin_f_fwd, spin_outputs_fwd).
+ * spin_f_fwd, spin_outputs_fwd) and in spin_ocp_fast.c (spin_f_fast, the same f evaluated with
+ * cached table blocks, equal to spin_f to rounding: it drives the co-simulation RK4 substeps).
  *
  * Variables (all 64-bit reals; the value reference ranges of spin_fmu_config.h):
  *   VR_X   .. +NX   states x (SI, rad), VR_DX .. +NX  their derivatives,
@@ -29,6 +30,7 @@
 
 #include "spin_fmu_config.h"
 #include "spin_fmu_model.h"
+#include "spin_ocp_fast.h"
 
 #define NX SPIN_FMU_NX
 #define NU SPIN_FMU_NU
@@ -57,6 +59,7 @@ typedef struct Core {
   double dx[NX], y[NY];
   int fresh; /* dx, y valid for the current (x, u) */
   Work wf, wy;
+  spin_fast_ws* fast; /* workspace of spin_f_fast (cache of table blocks) */
 #if SPIN_FMU_HAS_FWD
   Work wfd, wyd;
 #endif
@@ -157,6 +160,7 @@ static void core_defaults(Core* m) {
 
 static void core_free(Core* m) {
   work_free(&m->wf); work_free(&m->wy);
+  free(m->fast);
 #if SPIN_FMU_HAS_FWD
   work_free(&m->wfd); work_free(&m->wyd);
 #endif
@@ -169,6 +173,8 @@ static int core_init(Core* m, const char* name, int is_me, int logging) {
   m->is_me = is_me;
   m->logging = logging;
   ok = work_init(&m->wf, spin_f, spin_f_work) && work_init(&m->wy, spin_outputs, spin_outputs_work);
+  m->fast = malloc(sizeof *m->fast);
+  if (m->fast) spin_fast_init(m->fast); else ok = 0;
 #if SPIN_FMU_HAS_FWD
   ok = ok && work_init(&m->wfd, spin_f_fwd, spin_f_fwd_work) &&
        work_init(&m->wyd, spin_outputs_fwd, spin_outputs_fwd_work);
@@ -277,7 +283,7 @@ static int core_directional(Core* m, const unsigned int unknowns[], size_t nu, c
 }
 
 /* ------------------------------------------------------------------------ co-simulation */
-/* one RK4 step of length h from (t, x) with u(t') = u0 + du (t' - t0) */
+/* one RK4 step of length h from (t, x) with u(t') = u0 + du (t' - t0), f by spin_f_fast */
 static int rk4(Core* m, double t, double h, double t0, const double* u0, double* x) {
   double k[4][NX], xs[NX], u[NU];
   static const double c[4] = {0.0, 0.5, 0.5, 1.0};
@@ -285,7 +291,8 @@ static int rk4(Core* m, double t, double h, double t0, const double* u0, double*
   for (s = 0; s < 4; ++s) {
     for (i = 0; i < NU; ++i) u[i] = u0[i] + m->du[i] * (t + c[s] * h - t0);
     for (i = 0; i < NX; ++i) xs[i] = x[i] + (s ? c[s] * h * k[s - 1][i] : 0.0);
-    if (eval_f(m, xs, u, k[s])) return 1;
+    spin_f_fast(m->fast, xs, u, k[s]);
+    if (!all_finite(k[s], NX)) return 1;
   }
   for (i = 0; i < NX; ++i) x[i] += h / 6.0 * (k[0][i] + 2 * k[1][i] + 2 * k[2][i] + k[3][i]);
   return 0;
