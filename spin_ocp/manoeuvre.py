@@ -256,10 +256,13 @@ def _resolve(controls, trim_u):
     return out
 
 
-def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
+def run_manoeuvre(problem: ManoeuvreProblem, progress=None, aircraft=None, max_num_steps=200000):
     """Trim, locate the stall, simulate; returns ``(Trajectory, summary dict)``.
 
     ``progress(t, x)`` is called during the main simulation (every <= 10 simulated seconds).
+    ``aircraft`` (an :class:`~spin_ocp.aircraft.Aircraft`) flies instead of ``problem.aircraft``
+    (used by the synthetic model's calibration, which builds tables in memory); ``max_num_steps``
+    is CVODES' step limit per output chunk (a search lowers it to give up early on tumbling cases).
     """
     from .aircraft import load_aircraft
     from .dynamics import IU, IX, SpinModel
@@ -267,7 +270,7 @@ def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
     from .trim import rectilinear_trim
 
     wall0 = time.perf_counter()
-    ac = load_aircraft(problem.aircraft)
+    ac = load_aircraft(problem.aircraft) if aircraft is None else aircraft
     check_event_limits(problem, ac)
     model = SpinModel(ac)
     trim = rectilinear_trim(model, problem.speed, problem.altitude, problem.thrust)
@@ -293,7 +296,7 @@ def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
             stall_info["CL_max"] = clmax
         stall_info["stall_alpha_deg"] = a_stall / DEG
         pre = simulate(model, trim.x, sched0, problem.t_final, dt_out=STALL_DT_S, rtol=problem.rtol,
-                       stop=lambda t, x, y: x[:, IX["alpha"]] > a_stall)
+                       stop=lambda t, x, y: x[:, IX["alpha"]] > a_stall, max_num_steps=max_num_steps)
         if pre.metadata["stopped_at_s"] is None:
             raise SpinOcpError(
                 f"the aircraft never stalls: alpha stays below {a_stall / DEG:.3g} deg (max "
@@ -304,7 +307,7 @@ def run_manoeuvre(problem: ManoeuvreProblem, progress=None):
         timed.append((t_stall, _resolve(stall_ev[0].controls, trim.u), stall_ev[0].label))
     sched = ControlSchedule.from_events(ac, trim.u, [(t, c) for t, c, _ in timed], problem.rate_limits)
     traj = simulate(model, trim.x, sched, problem.t_final, dt_out=problem.dt_out, rtol=problem.rtol,
-                    progress=progress)
+                    progress=progress, max_num_steps=max_num_steps)
     for t, _, label in sorted(timed, key=lambda e: e[0]):
         event_times[label] = t
     summary = summarise(traj, trim, t_stall, _anti_spin_time(problem, timed), stall_info,

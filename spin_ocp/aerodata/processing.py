@@ -341,12 +341,13 @@ def build_tables(aircraft_folder, force=False, progress=print, positive_beta="ma
                          "pass --force (force=True) to regenerate them")
     # Process first, delete and write after: a failing run leaves the existing tables in place.
     if generate:
-        from ..synthetic.wamira_like import write_raw_runs
+        from ..synthetic.wamira_like import alpha_grid_for, parameters_for, write_raw_runs
 
         staging = Path(tempfile.mkdtemp(prefix=".raw-", dir=folder))
         try:
             progress(f"generating synthetic raw runs (staged in {staging})")
-            write_raw_runs(staging)
+            # folder/calibration.toml, if any: the strip-model parameters and the tunnel's alpha grid
+            write_raw_runs(staging, parameters_for(folder), alpha_deg=alpha_grid_for(folder))
             progress(f"processing {raw} (report section 3.3)")
             db, report = process(staging, positive_beta=positive_beta)
         except BaseException:

@@ -1,4 +1,5 @@
-"""``spin-ocp tables build AIRCRAFT [--force]`` and ``spin-ocp tables plot AIRCRAFT --out DIR [--force]``."""
+"""``spin-ocp tables build AIRCRAFT [--force]``, ``spin-ocp tables plot AIRCRAFT --out DIR [--force]`` and
+``spin-ocp tables calibrate wamira_like [--budget N] [--seed S] [--param NAME=LO:HI ...] --out DIR [--write]``."""
 
 from __future__ import annotations
 
@@ -18,7 +19,68 @@ def add_parser(subparsers):
     q.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNGs")
     q.add_argument("--force", action="store_true", help="overwrite PNGs already in --out")
     q.set_defaults(func=cmd_plot)
+    c = sub.add_parser("calibrate", help="search the synthetic strip model's parameters against the "
+                       "manoeuvre, Table-1 and glide targets (differential evolution)")
+    c.add_argument("aircraft", metavar="AIRCRAFT", help="the synthetic aircraft (wamira_like) or its folder")
+    c.add_argument("--budget", type=int, default=300, help="number of evaluations (default 300)")
+    c.add_argument("--seed", type=int, default=1, help="random seed of the search (default 1)")
+    c.add_argument("--popsize", type=int, default=2, help="population per parameter (default 2)")
+    c.add_argument("--param", action="append", default=[], metavar="NAME=LO:HI",
+                   help="search this parameter in [LO, HI] (repeatable; replaces the default space; "
+                        "angles as NAME_deg in degrees); the search starts from the aircraft's "
+                        "calibration.toml")
+    c.add_argument("--start", metavar="FILE", help="calibration.toml whose [parameters] start the search "
+                   "(default: the aircraft's own calibration.toml)")
+    c.add_argument("--out", required=True, metavar="DIR", help="folder for history.csv, calibration.json, "
+                   "calibration.toml")
+    c.add_argument("--write", action="store_true", help="install the best set as the aircraft's "
+                   "calibration.toml and rebuild its tables (only at the end of the search)")
+    c.add_argument("--force", action="store_true", help="overwrite results already in --out")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c.set_defaults(func=cmd_calibrate)
     return p
+
+
+def parse_param_args(items):
+    """``["NAME=LO:HI", ...]`` -> ``{NAME: (LO, HI)}`` (validated by the calibration)."""
+    from ..synthetic.search import CalibrationError
+
+    out = {}
+    for item in items:
+        name, sep, rng = item.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        if not sep or not sep2:
+            raise CalibrationError(f"--param {item!r}: give NAME=LO:HI, e.g. cn_dip_amp=-0.5:0")
+        try:
+            out[name.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise CalibrationError(f"--param {item!r}: LO and HI must be numbers") from None
+    return out
+
+
+def cmd_calibrate(args):
+    from ..aircraft import resolve_folder
+    from ..synthetic.search import CalibrationError, calibrate
+
+    folder = resolve_folder(args.aircraft)
+    if folder.name != "wamira_like":
+        raise CalibrationError(f"{folder}: only the synthetic wamira_like tables come from a model that "
+                               "can be calibrated")
+    bounds = parse_param_args(args.param) or None
+    from ..synthetic.search import params_from_values, read_calibration
+    from ..synthetic.wamira_like import parameters_for
+
+    start = params_from_values(read_calibration(args.start)[0]) if args.start else parameters_for(folder)
+    rep = calibrate(args.out, bounds=bounds, budget=args.budget, seed=args.seed, popsize=args.popsize,
+                    aircraft_folder=folder, write=args.write, show_progress=not args.no_progress,
+                    force=args.force, start=start)
+    worst = sorted(rep["targets"].items(), key=lambda kv: -kv[1]["violation"])
+    print(f"best objective {rep['objective']:.4g} after {rep['search']['evaluations']} evaluations")
+    for name, r in worst:
+        if r["violation"] > 0:
+            print(f"  misses {name}: {r['value']} (band [{r['lo']}, {r['hi']}])")
+    print(f"results in {args.out}" + (f"; installed in {folder}" if args.write else ""))
+    return 0
 
 
 def cmd_build(args):

@@ -42,9 +42,14 @@ __all__ = [
     "damping_matrix",
     "strip_geometry",
     "section_coefficients",
+    "dip_window",
 ]
 
 _DEG = np.pi / 180.0
+#: c.g. position (fraction of the MAC aft of its leading edge) at which the tail, fin and fuselage
+#: x positions of :class:`StripParameters` are given; a different ``cg_frac_cbar`` moves all of them
+#: (and the wing) relative to the c.g., i.e. it moves the c.g. in an otherwise unchanged airframe
+CG_REF_FRAC = 0.32
 
 
 @dataclass(frozen=True)
@@ -70,6 +75,7 @@ class StripParameters:
     dihedral_rad: float = 9.5 * _DEG   # TUNED (8 deg start): spin beta by roll
     incidence_rad: float = 5.0 * _DEG  # root incidence to the body x axis
     washout_rad: float = 2.0 * _DEG    # tip incidence lower by this (linear in span)
+    wing_rig_asym_rad: float = 0.0     # rigging asymmetry: right wing incidence +x/2, left -x/2
     aileron_eta_in: float = 0.50       # aileron inboard end, fraction of semispan
     aileron_eta_out: float = 0.95      # aileron outboard end
     aileron_tau: float = 0.45          # attached-flow effectiveness d(alpha)/d(delta)
@@ -87,6 +93,13 @@ class StripParameters:
     ct_sep_amp: float = 0.350          # residual forward chord force, separated; TUNED: spin alpha
     ct_sep_alpha_rad: float = 52.5 * _DEG      # local angle where it collapses; TUNED (49 deg, v1)
     ct_sep_width_rad: float = 6.0 * _DEG       # width of the collapse (3 deg v1: too sharp for the 10 deg table grid)
+    # post-stall normal-force dip of the WING sections (separated branch multiplied by
+    # 1 + cn_dip_amp * bump, bump a smooth window between two local angles): amp < 0 makes the
+    # section C_N fall past the stall (negative slope), so the down-going wing autorotates
+    cn_dip_amp: float = 0.0            # relative change at the bottom of the dip (-1..0)
+    cn_dip_start_rad: float = 17.0 * _DEG      # local angle of the window's rising edge
+    cn_dip_end_rad: float = 26.0 * _DEG        # local angle of the window's falling edge
+    cn_dip_width_rad: float = 2.0 * _DEG       # width of both edges
 
     # --- tailplane --------------------------------------------------------------------
     n_tail_strips: int = 6             # per semispan
@@ -102,6 +115,12 @@ class StripParameters:
     downwash_gain: float = 0.40        # d(eps)/d(alpha) in attached flow
     elevator_tau: float = 0.55         # 40 % chord elevator
     elevator_kappa: float = 0.25
+    # tailplane in the stalled wing's wake: dynamic-pressure loss tail_wake_depth * (1 - w_att),
+    # w_att the wing's attached-flow weight, until the wake passes above the tailplane at body
+    # alpha tail_wake_alpha_end (logistic in sin alpha, width tail_wake_width); 0 = no wake
+    tail_wake_depth: float = 0.0
+    tail_wake_alpha_end_rad: float = 35.0 * _DEG
+    tail_wake_width_rad: float = 5.0 * _DEG
 
     # --- fin and rudder ---------------------------------------------------------------
     n_fin_strips: int = 10
@@ -156,8 +175,8 @@ class StripParameters:
         return dataclasses.replace(self, **changes)
 
     def symmetric(self) -> "StripParameters":
-        """The same aircraft with the asymmetry increments set to zero."""
-        return self.replace(asym_Cy=0.0, asym_Cl=0.0, asym_Cn=0.0)
+        """The same aircraft with the asymmetries (increments and wing rigging) set to zero."""
+        return self.replace(asym_Cy=0.0, asym_Cl=0.0, asym_Cn=0.0, wing_rig_asym_rad=0.0)
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -193,6 +212,7 @@ def strip_geometry(params: StripParameters) -> dict:
     semi = p.b_m / 2.0
     cr = p.root_chord_m
     x_qc = (p.cg_frac_cbar - 0.25) * p.mac_m  # unswept quarter-chord line ahead of c.g.
+    dx_cg = (p.cg_frac_cbar - CG_REF_FRAC) * p.mac_m  # c.g. aft of its reference: airframe moves fwd
     edges = np.linspace(0.0, semi, n + 1)
     mids = 0.5 * (edges[1:] + edges[:-1])
     dy = np.diff(edges)
@@ -204,7 +224,7 @@ def strip_geometry(params: StripParameters) -> dict:
             r = np.array([x_qc, side * y * 1.0, p.wing_z_m - y * np.tan(G)])
             et = np.array([1.0, 0.0, 0.0])
             en = np.array([0.0, -side * np.sin(G), -np.cos(G)])
-            inc = p.incidence_rad - p.washout_rad * eta_s
+            inc = p.incidence_rad - p.washout_rad * eta_s + 0.5 * side * p.wing_rig_asym_rad
             on_ail = float(p.aileron_eta_in <= eta_s <= p.aileron_eta_out)
             # strip span measured along the dihedral line
             add(r, et, en, chord, w / np.cos(G), inc, _WING, ka=side * on_ail)
@@ -219,7 +239,7 @@ def strip_geometry(params: StripParameters) -> dict:
     for side in (+1.0, -1.0):
         for y, w in zip(mids, dy):
             chord = crt * (1.0 - (1.0 - p.tail_taper) * y / semi_t)
-            r = np.array([p.tail_x_m, side * y * 1.0, p.tail_z_m])
+            r = np.array([p.tail_x_m + dx_cg, side * y * 1.0, p.tail_z_m])
             add(r, np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]), chord, w,
                 p.tail_incidence_rad, _TAIL, ke=1.0, eta=p.tail_eta, dw=1.0)
 
@@ -231,7 +251,7 @@ def strip_geometry(params: StripParameters) -> dict:
     dz = np.diff(edges)
     for h, w in zip(mids, dz):
         chord = crf * (1.0 - (1.0 - p.fin_taper) * h / p.fin_height_m)
-        r = np.array([p.fin_x_m - h * np.tan(p.fin_sweep_rad), 0.0, p.fin_z_root_m - h])
+        r = np.array([p.fin_x_m + dx_cg - h * np.tan(p.fin_sweep_rad), 0.0, p.fin_z_root_m - h])
         # normal to port: positive local angle = flow from starboard (beta > 0)
         # rudder positive trailing edge to port => force to starboard => local angle - tau*dr
         shield = 1.0 / (1.0 + np.exp(-(p.fin_shield_height_m - h) / 0.08))
@@ -261,15 +281,16 @@ def strip_geometry(params: StripParameters) -> dict:
                                 p.fin_alpha_stall_rad)
     g["tau"] = per_kind(p.aileron_tau, p.elevator_tau, p.rudder_tau)
     g["kappa"] = per_kind(p.aileron_kappa, p.elevator_kappa, p.rudder_kappa)
+    g["dip"] = per_kind(1.0, 0.0, 0.0)  # the post-stall C_N dip acts on the wing sections only
     # ailerons only act on aileron strips; flap effectiveness zero elsewhere is handled by ka=0
 
     # fuselage -----------------------------------------------------------------------------
     nf = p.n_fuse_strips
-    xe = np.linspace(p.fuse_x_nose_m, p.fuse_x_tail_m, nf + 1)
+    xe = np.linspace(p.fuse_x_nose_m, p.fuse_x_tail_m, nf + 1) + dx_cg
     xm = 0.5 * (xe[1:] + xe[:-1])
     dx = np.abs(np.diff(xe))
     L = p.fuse_x_nose_m - p.fuse_x_tail_m
-    s = (p.fuse_x_nose_m - xm) / L  # 0 at nose, 1 at tail
+    s = (p.fuse_x_nose_m + dx_cg - xm) / L  # 0 at nose, 1 at tail
     # smooth body of revolution-like shape: full section from 15 % to 40 %, tapering to tail
     shape = np.clip(np.sin(np.pi * np.minimum(s / 0.30, 1.0) / 2.0), 0.0, 1.0) ** 0.6
     shape = shape * (1.0 - 0.72 * (np.clip(s - 0.40, 0.0, None) / 0.60) ** 1.2)
@@ -284,13 +305,27 @@ def _logistic(x):
     return 0.5 * (1.0 + np.tanh(0.5 * x))
 
 
+def dip_window(alpha, params):
+    """Smooth window (0..1) in the local angle between ``cn_dip_start`` and ``cn_dip_end``:
+    logistic edges in sin^2 alpha, so it is even and pi-periodic in alpha (the same in reverse
+    flow at 180 deg - alpha, where the separated branch is symmetric anyway)."""
+    p = params
+    s2 = np.sin(alpha) ** 2
+
+    def edge(a0):
+        return (s2 - np.sin(a0) ** 2) / (np.sin(2.0 * a0) * p.cn_dip_width_rad)
+
+    return _logistic(edge(p.cn_dip_start_rad)) * _logistic(-edge(p.cn_dip_end_rad))
+
+
 def section_coefficients(alpha, delta, lift_slope, alpha_stall, tau, kappa, params,
-                         stall_width=None):
+                         stall_width=None, dip=0.0):
     """Section normal force, chordwise force (positive towards the leading edge) and
     centre-of-pressure position (fraction of chord from the leading edge).
 
     ``alpha`` is the local angle of attack (any real value, 2*pi periodic), ``delta`` the
-    local flap deflection (positive increases the normal force).
+    local flap deflection (positive increases the normal force). ``dip`` (0 or 1 per strip)
+    switches on the post-stall normal-force dip (:func:`dip_window`, wing sections).
     """
     p = params
     width = p.wing_stall_width_rad if stall_width is None else stall_width
@@ -305,6 +340,8 @@ def section_coefficients(alpha, delta, lift_slope, alpha_stall, tau, kappa, para
     sin_sep = np.sin(a_sep)
     cn_sep = p.cn_sep_amp * sin_sep * (sin_sep**2 + p.cn_sep_eps**2) ** (-0.5 * p.cn_sep_power)
     cn_sep = cn_sep * (1.0 + p.cn_sep_eps**2) ** (0.5 * p.cn_sep_power)  # =amp at 90 deg
+    if p.cn_dip_amp != 0.0:
+        cn_sep = cn_sep * (1.0 + p.cn_dip_amp * dip * dip_window(a_sep, p))
     s2c = np.sin(p.ct_sep_alpha_rad) ** 2
     ct_sep = p.ct_sep_amp * np.cos(a_sep) * _logistic(
         (s2c - sin_sep**2) / (np.sin(2.0 * p.ct_sep_alpha_rad) * p.ct_sep_width_rad))
@@ -351,11 +388,16 @@ def body_coefficients(params: StripParameters, alpha, beta, p_hat, q_hat, r_hat,
     alpha_loc = alpha_geo - g["downwash"] * eps
     delta = g["ke"] * de[..., None] + g["kr"] * dr[..., None] + g["ka"] * da[..., None]
     cn, ct, xcp = section_coefficients(alpha_loc, delta, g["lift_slope"], g["alpha_stall"],
-                                       g["tau"], g["kappa"], pr)
+                                       g["tau"], g["kappa"], pr, dip=g["dip"])
     # tailplane wake on the lower fin at positive high alpha
     wake = _logistic((sa - np.sin(pr.fin_shield_alpha_rad))
                      / (pr.fin_shield_width_rad * np.cos(pr.fin_shield_alpha_rad)))
     eta = g["eta"] * (1.0 - pr.fin_shield_depth * g["shield"] * wake[..., None])
+    if pr.tail_wake_depth != 0.0:
+        below = _logistic((np.sin(pr.tail_wake_alpha_end_rad) - sa)
+                          / (pr.tail_wake_width_rad * np.cos(pr.tail_wake_alpha_end_rad)))
+        loss = pr.tail_wake_depth * (1.0 - w_att[..., 0]) * below  # (...,)
+        eta = eta * (1.0 - g["downwash"] * loss[..., None])
     scale = eta * q_loc * g["chord"] * g["width"] / pr.S_m2     # (...,N)
     f = scale[..., None] * (cn[..., None] * g["en"] + ct[..., None] * g["et"])  # (...,N,3)
     r_cp = r - ((xcp - 0.25) * g["chord"])[..., None] * g["et"]

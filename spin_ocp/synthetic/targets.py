@@ -1,0 +1,280 @@
+"""The calibration targets of the SYNTHETIC Wamira-like trainer and their evaluation.
+
+The targets are the report's stall-spin-recovery manoeuvre (Hill & Martin 1990, section 6.2,
+``problems/hill_martin_manoeuvre.toml``) flown starboard and port (rudder signs swapped), the
+Table-1 flat spin at de = dr = -25 deg, da = 0 (10 000 ft) and the 90 kt glide trim. Each target
+is a band ``[lo, hi]`` (a requirement, not a tuned number); :func:`manoeuvre_metrics` computes the
+numbers from a time history, :func:`evaluate` builds tables from a strip-model parameter set,
+flies and trims, and returns every target's value and its violation.
+
+Definitions (times from the trajectory, SI inside, degrees/knots/feet in the keys):
+
+* entry window: from the pro-spin rudder (the stall) to the first alpha > 40 deg;
+* developed spin: means over the last ``SPIN_WINDOW_S`` before the anti-spin rudder; s per turn is
+  the window length over the heading turns made in it;
+* recovery: the manoeuvre summary's recovery time (|Omega| < 0.2 rad/s, held 1 s);
+* dive: the peak speed's time and value; the largest gamma after ``NO_ZOOM_AFTER_S``; |gamma| at
+  the end (70 s);
+* end: heading change (wrapped to +-180 deg, sign of the spin direction: positive starboard) and
+  altitude lost.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..units import DEG, FT, KT
+
+SPIN_WINDOW_S = 10.0  #: s: the developed spin is averaged over this long before the anti-spin rudder
+ENTRY_ALPHA = 40.0 * DEG  #: rad: the entry ends when alpha first exceeds this
+NO_ZOOM_AFTER_S = 50.0  #: s: after this time gamma must stay below the no-zoom limit
+REPO = Path(__file__).resolve().parents[2]
+MANOEUVRE_FILE = REPO / "problems" / "hill_martin_manoeuvre.toml"
+
+#: target name -> (lo, hi, unit); one band per quantity (requirements from the report, section 6.2
+#: and Table 1; the port spin carries the same bands, its heading mirrored)
+MANOEUVRE_BANDS = {
+    "entry_max_speed_kt": (-math.inf, 95.0),
+    "entry_min_speed_kt": (65.0, 85.0),
+    "entry_time_to_alpha40_s": (-math.inf, 12.0),
+    "spin_alpha_deg": (46.0, 51.0),
+    "spin_omega_star": (0.33, 0.39),
+    "spin_period_s": (2.1, 2.5),
+    "recovery_time_s": (-math.inf, 4.0),
+    "peak_speed_after_anti_spin_s": (0.0, math.inf),
+    "peak_speed_kt": (190.0, 250.0),
+    "max_gamma_after_50s_deg": (-math.inf, 15.0),
+    "abs_final_gamma_deg": (-math.inf, 20.0),
+    "heading_change_deg": (15.0, 75.0),
+    "altitude_lost_ft": (7500.0, 10500.0),
+}
+TABLE1_BANDS = {
+    "alpha_deg": (46.0, 52.0), "omega_star": (0.30, 0.38), "V_mps": (42.0, 48.0),
+    "beta_deg": (-7.0, -3.0), "Rs_m": (0.8, 1.5), "stable": (1.0, 1.0),
+}
+GLIDE_BANDS = {"alpha_deg": (7.0, 9.5), "gamma_deg": (-7.5, -5.5), "de_deg": (-4.0, -1.5)}
+#: the glide's small lateral trims with the report's signs (report: da -1.9, dr +1.8 deg): the
+#: rigging asymmetry of the report's aircraft rolls it to port in the glide
+GLIDE_LATERAL_BANDS = {"da_deg": (-4.0, 0.0), "dr_deg": (0.0, 4.0)}
+#: scale of a violation where a band is one-sided or very narrow (same unit as the band)
+SCALES = {"da_deg": 2.0, "dr_deg": 2.0, "entry_max_speed_kt": 10.0, "entry_time_to_alpha40_s": 4.0, "recovery_time_s": 1.0,
+          "peak_speed_after_anti_spin_s": 5.0, "max_gamma_after_50s_deg": 10.0,
+          "abs_final_gamma_deg": 10.0, "stable": 1.0}
+FAIL = 10.0  #: violation (in band widths) of a target that could not be computed (no spin, no mode);
+#: also the cap of any one violation
+
+
+def band_violation(name, value, band):
+    """Violation of ``value`` outside ``band`` in units of the band's width (or ``SCALES``)."""
+    lo, hi = band
+    if value is None or not np.isfinite(value):
+        return FAIL
+    width = SCALES.get(name, hi - lo if np.isfinite(hi - lo) and hi > lo else 1.0)
+    return float(min(FAIL, max(0.0, lo - value, value - hi) / width))
+
+
+def port_problem(problem_dict):
+    """The manoeuvre with every rudder sign swapped (pro-spin dr > 0, anti-spin dr < 0)."""
+    cfg = dict(problem_dict)
+    events = []
+    for e in cfg["events"]:
+        e = dict(e)
+        if isinstance(e.get("dr_deg"), (int, float)) and not isinstance(e.get("dr_deg"), bool):
+            e["dr_deg"] = -e["dr_deg"]
+        if "label" in e:
+            e["label"] = e["label"] + " (port)"
+        events.append(e)
+    cfg["events"] = events
+    cfg["title"] = str(cfg.get("title", "")) + " (port: rudder signs swapped)"
+    return cfg
+
+
+def manoeuvre_metrics(traj, summary, sign=1.0):
+    """Every manoeuvre target's value from a trajectory and its :func:`run_manoeuvre` summary.
+
+    ``sign`` is +1 for the starboard manoeuvre, -1 for the port one (heading change and Omega*
+    are reported in the spin's own direction, so the same bands apply).
+    """
+    t, V = traj.t, traj.column("V")
+    alpha, gamma = traj.column("alpha"), traj.column("gamma")
+    psi = np.unwrap(traj.column("psi"))
+    om = traj.column("omega_star")
+    t_pro, t_anti = summary["stall_time_s"], summary["anti_spin_time_s"]
+    out = {}
+    after = np.nonzero((t >= t_pro) & (alpha > ENTRY_ALPHA))[0]
+    t40 = float(t[after[0]]) if after.size else None
+    end = t40 if t40 is not None else t_anti
+    entry = (t >= t_pro) & (t <= end)
+    out["entry_time_to_alpha40_s"] = None if t40 is None else t40 - t_pro
+    out["entry_max_speed_kt"] = float(V[entry].max() / KT)
+    out["entry_min_speed_kt"] = float(V[entry].min() / KT)
+    win = (t >= t_anti - SPIN_WINDOW_S) & (t <= t_anti)
+    turns = sign * (psi[win][-1] - psi[win][0]) / (2 * np.pi)
+    out["spin_turns_in_window"] = float(turns)
+    out["spin_alpha_deg"] = float(alpha[win].mean() / DEG)
+    out["spin_omega_star"] = float(sign * om[win].mean())
+    out["spin_period_s"] = float(SPIN_WINDOW_S / turns) if turns > 0.5 else None
+    out["recovery_time_s"] = summary["recovery_time_s"]
+    k = int(np.argmax(V))
+    out["peak_speed_kt"] = float(V[k] / KT)
+    out["peak_speed_time_s"] = float(t[k])
+    out["peak_speed_after_anti_spin_s"] = float(t[k] - t_anti)
+    late = t > NO_ZOOM_AFTER_S
+    out["max_gamma_after_50s_deg"] = float(gamma[late].max() / DEG) if late.any() else None
+    out["abs_final_gamma_deg"] = float(abs(gamma[-1]) / DEG)
+    dpsi = sign * (psi[-1] - psi[0]) / DEG
+    out["heading_change_deg"] = float((dpsi + 180.0) % 360.0 - 180.0)
+    out["altitude_lost_ft"] = float(summary["altitude_lost_ft"])
+    out["stall_time_s"] = float(t_pro)
+    out["anti_spin_time_s"] = float(t_anti)
+    return out
+
+
+def _score(values, bands, prefix):
+    rows = {}
+    for name, band in bands.items():
+        v = values.get(name)
+        rows[prefix + name] = {"value": v, "lo": band[0], "hi": band[1],
+                               "violation": band_violation(name, v, band)}
+    return rows
+
+
+# -------------------------------------------------------------------------------------------
+# building a table aircraft from a parameter set
+# -------------------------------------------------------------------------------------------
+def table_aircraft(params, base="wamira_like", alpha_deg=None):
+    """An :class:`~spin_ocp.aircraft.Aircraft` whose tables are the strip model ``params`` run
+    through the synthetic tunnel and the report's processing (in a temporary folder; nothing is
+    written to the shipped tables). ``alpha_deg``: the tunnel's alpha grid (default: the synthetic
+    tunnel's, ``wamira_like.ALPHA_DEG``). Mass, geometry and limits are those of ``base``, the c.g.
+    (``xcg_cbar``) that of ``params``."""
+    from ..aerodata.processing import process
+    from ..aircraft import load_aircraft
+    from .wamira_like import write_raw_runs
+
+    ac = load_aircraft(base)
+    with tempfile.TemporaryDirectory(prefix="spin-ocp-cal-") as d:
+        write_raw_runs(Path(d), params, alpha_deg=alpha_deg)
+        db, _ = process(Path(d))
+    ac = dataclasses.replace(ac, mass=dataclasses.replace(ac.mass, xcg_cbar=params.cg_frac_cbar))
+    ac.__dict__["database"] = db  # the cached_property slot: this instance flies these tables
+    return ac
+
+
+def glide_values(model):
+    """90 kt TAS, 10 000 ft, zero-thrust glide trim of the tables: alpha, gamma, de (deg)."""
+    from ..trim import rectilinear_trim
+
+    tr = rectilinear_trim(model, 90 * KT, 10000 * FT, 0.0)
+    j = tr.to_json()
+    return {k: j.get(k) for k in ("alpha_deg", "gamma_deg", "de_deg", "dr_deg", "da_deg")}
+
+
+def table1_values(model):
+    """The flat mode at de = dr = -25 deg, da = 0, 10 000 ft: the found mode nearest alpha 49 deg
+    (any mode in 40..70 deg), its alpha, Omega*, V, beta, R_s and stability (1 stable, 0 not)."""
+    from ..spin.modes import find_spin_modes
+
+    u = np.array([-25 * DEG, -25 * DEG, 0.0, 0.0])
+    modes = find_spin_modes(model, u, 10000 * FT)
+    flat = [m for m in modes if 40 * DEG <= m.alpha <= 70 * DEG]
+    out = {"all_modes": [{"alpha_deg": m.alpha / DEG, "omega_star": m.omega_star, "stable": m.stable,
+                          "max_re": float(max(e.real for e in m.eigenvalues))} for m in modes]}
+    if not flat:
+        return out
+    m = min(flat, key=lambda m: abs(m.alpha - 49 * DEG))
+    out.update({"alpha_deg": m.alpha / DEG, "omega_star": m.omega_star, "V_mps": m.V,
+                "beta_deg": m.beta / DEG, "Rs_m": m.Rs, "stable": 1.0 if m.stable else 0.0,
+                "max_re": float(max(e.real for e in m.eigenvalues))})
+    return out
+
+
+def fly(aircraft, port=False, problem_file=MANOEUVRE_FILE, rtol=None, max_num_steps=200000):
+    """Fly the report's manoeuvre (``port``: rudder signs swapped) on ``aircraft``; returns
+    ``(trajectory, summary, metrics)``. ``rtol`` overrides the problem file's tolerance."""
+    import tomllib
+
+    from ..manoeuvre import parse_manoeuvre, run_manoeuvre
+
+    cfg = tomllib.loads(Path(problem_file).read_text())
+    if port:
+        cfg = port_problem(cfg)
+    if rtol is not None:
+        cfg["rtol"] = rtol
+    problem = parse_manoeuvre(cfg, str(problem_file))
+    traj, summary = run_manoeuvre(problem, aircraft=aircraft, max_num_steps=max_num_steps)
+    return traj, summary, manoeuvre_metrics(traj, summary, sign=-1.0 if port else 1.0)
+
+
+SEARCH_RTOL = 1e-6  #: integration tolerance during the search (the problem file's 1e-8 for the result)
+SEARCH_MAX_STEPS = 20000  #: CVODES steps per 10 s chunk during the search (a tumbling case gives up)
+
+
+#: the targets a usable set must meet: the glide trim and every Table-1 band (the flat mode
+#: stable). A set that misses any of them is REJECTED: its objective is ``REJECTED`` plus the
+#: squared violations of these targets (so the search still sees the way back), and its
+#: manoeuvres are not flown. "The recovery OCP converges" is checked on the final set only
+#: (``spin-ocp recover``; far too costly per evaluation).
+HARD_TARGETS = tuple(f"glide.{k}" for k in GLIDE_BANDS) + tuple(f"table1.{k}" for k in TABLE1_BANDS)
+REJECTED = 1000.0
+
+
+def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=None, early_stop=False,
+             alpha_deg=None, hard=True):
+    """Every target for the strip-model parameter set ``params``.
+
+    Returns ``{"objective": float, "targets": {name: {value, lo, hi, violation}}, "rejected": bool,
+    "wall_time_s", "details": {...}}``. Order: tables (``alpha_deg``: the tunnel's alpha grid),
+    glide trim, Table-1 modes, then the manoeuvre starboard and port. With ``hard`` a set missing a
+    :data:`HARD_TARGETS` band is rejected there (objective :data:`REJECTED` + the hard violations
+    squared; the manoeuvre targets count as failed). Otherwise the objective is the sum of squared
+    violations (band widths). ``rtol`` overrides the manoeuvre's integration tolerance; with
+    ``early_stop`` a starboard manoeuvre that never reaches alpha 40 deg skips the port flight.
+    """
+    from ..dynamics import SpinModel
+    from ..errors import SpinOcpError
+
+    t0 = time.perf_counter()
+    ac = table_aircraft(params, base, alpha_deg=alpha_deg) if aircraft is None else aircraft
+    model = SpinModel(ac)
+    targets, details = {}, {}
+    try:
+        g = glide_values(model)
+    except SpinOcpError as exc:
+        g = {}
+        details["glide.error"] = str(exc)
+    targets.update(_score(g, GLIDE_BANDS, "glide."))
+    targets.update(_score(g, GLIDE_LATERAL_BANDS, "glide."))
+    details["glide"] = g
+    rejected = hard and any(targets[k]["violation"] > 0 for k in HARD_TARGETS if k in targets)
+    if with_modes and not rejected:
+        t1 = table1_values(model)
+        targets.update(_score(t1, TABLE1_BANDS, "table1."))
+        details["table1"] = t1
+        rejected = hard and any(targets[k]["violation"] > 0 for k in HARD_TARGETS)
+    elif with_modes:
+        targets.update(_score({}, TABLE1_BANDS, "table1."))
+    hopeless = rejected
+    for port, prefix in ((False, "stbd."), (True, "port.")):
+        met = {}
+        if not hopeless:
+            try:
+                _, summary, met = fly(ac, port=port, rtol=rtol,
+                                      max_num_steps=SEARCH_MAX_STEPS if early_stop else 200000)
+            except (SpinOcpError, RuntimeError) as exc:
+                details[prefix + "error"] = str(exc)
+        targets.update(_score(met, MANOEUVRE_BANDS, prefix))
+        details[prefix + "metrics"] = met
+        hopeless = hopeless or (early_stop and met.get("entry_time_to_alpha40_s") is None)
+    if rejected:
+        obj = REJECTED + float(sum(targets[k]["violation"] ** 2 for k in HARD_TARGETS if k in targets))
+    else:
+        obj = float(sum(r["violation"] ** 2 for r in targets.values()))
+    return {"objective": obj, "targets": targets, "details": details, "rejected": bool(rejected),
+            "wall_time_s": time.perf_counter() - t0}

@@ -1,0 +1,161 @@
+"""Calibration of the SYNTHETIC Wamira-like strip model: request validation, the search's
+bookkeeping and reproducibility, the staged install (an interrupted search leaves the tables
+untouched) and the bit-for-bit rebuild of the shipped tables from calibration.toml."""
+
+import csv
+import hashlib
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from spin_ocp.aircraft import TABLES_DIR
+from spin_ocp.cli import main
+from spin_ocp.synthetic import search
+from spin_ocp.synthetic.search import CalibrationError, calibrate, read_calibration
+from spin_ocp.synthetic.targets import band_violation
+
+SHIPPED = TABLES_DIR / "wamira_like"
+SMALL = {"cn_dip_amp": (-0.5, 0.0), "rudder_tau": (0.5, 0.7)}
+
+
+def _fake_evaluate(calls):
+    """A cheap deterministic stand-in for targets.evaluate: a bowl in the two parameters."""
+
+    def evaluate(params):
+        calls.append(params)
+        x = np.array([params.cn_dip_amp + 0.2, params.rudder_tau - 0.6])
+        obj = float(x @ x)
+        return {"objective": obj, "wall_time_s": 0.0, "details": {},
+                "targets": {"fake.x": {"value": float(x[0]), "lo": 0.0, "hi": 0.0, "violation": abs(x[0])}}}
+
+    return evaluate
+
+
+def _digest(folder):
+    h = hashlib.sha256()
+    for p in sorted(folder.rglob("*")):
+        if p.is_file():
+            h.update(str(p.relative_to(folder)).encode())
+            h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("bounds, needle", [
+    ({"no_such_parameter": (0.0, 1.0)}, "no_such_parameter"),
+    ({"b_m": (10.0, 12.0)}, "b_m"),  # fixed by aircraft.toml: not searchable
+    ({"cn_dip_amp": (0.0, 0.0)}, "cn_dip_amp"),
+    ({"rudder_tau": (0.7, 0.5)}, "rudder_tau"),
+    ({"rudder_tau": (math.nan, 0.5)}, "rudder_tau"),
+    ({}, "no parameters"),
+])
+def test_bad_requests_are_refused_naming_the_problem(tmp_path, bounds, needle):
+    calls = []
+    with pytest.raises(CalibrationError, match=needle):
+        calibrate(tmp_path / "o", bounds=bounds, budget=3, evaluate_fn=_fake_evaluate(calls),
+                  show_progress=False)
+    assert calls == []  # refused before any evaluation
+
+
+def test_nan_target_is_refused():
+    with pytest.raises(CalibrationError, match="table1.alpha_deg"):
+        search.check_bands({"table1": {"alpha_deg": (math.nan, 52.0)}})
+    with pytest.raises(CalibrationError, match="glide.de_deg"):
+        search.check_bands({"glide": {"de_deg": (-1.5, -4.0)}})
+    assert band_violation("x", math.nan, (0.0, 1.0)) > 0  # a missing value is a miss, never a pass
+
+
+def test_cli_refuses_with_exit_2(tmp_path, capsys):
+    assert main(["tables", "calibrate", "wamira_like", "--param", "bogus=0:1", "--out", str(tmp_path)]) == 2
+    assert "bogus" in capsys.readouterr().err
+    assert main(["tables", "calibrate", "wamira_like", "--param", "rudder_tau=0.7:0.5",
+                 "--out", str(tmp_path)]) == 2
+    assert "inverted" in capsys.readouterr().err
+
+
+def test_search_records_every_evaluation_and_is_reproducible(tmp_path):
+    reps = []
+    for k in range(2):
+        calls = []
+        rep = calibrate(tmp_path / f"o{k}", bounds=SMALL, budget=12, seed=3,
+                        evaluate_fn=_fake_evaluate(calls), show_progress=False)
+        assert len(calls) == 12 == rep["search"]["evaluations"]
+        with open(tmp_path / f"o{k}" / "history.csv", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        assert len(rows) == 12
+        assert rep["objective"] == pytest.approx(min(float(r["objective"]) for r in rows))
+        reps.append(rows)
+        values, s = read_calibration(tmp_path / f"o{k}" / "calibration.toml")
+        assert set(values) == set(SMALL) and s["seed"] == 3
+        assert rep["parameters"] == pytest.approx(values)
+    assert reps[0] == reps[1]  # same seed, same evaluations
+
+
+def test_interrupted_calibration_leaves_tables_untouched(tmp_path):
+    folder = tmp_path / "wamira_like"
+    shutil.copytree(SHIPPED, folder)
+    before = _digest(folder)
+    calls = []
+    fake = _fake_evaluate(calls)
+
+    def interrupted(params):
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        return fake(params)
+
+    with pytest.raises(KeyboardInterrupt):
+        calibrate(tmp_path / "o", bounds=SMALL, budget=10, evaluate_fn=interrupted, aircraft_folder=folder,
+                  write=True, show_progress=False)
+    assert _digest(folder) == before
+
+
+def test_failed_install_leaves_tables_untouched(tmp_path, monkeypatch):
+    folder = tmp_path / "wamira_like"
+    shutil.copytree(SHIPPED, folder)
+    before = _digest(folder)
+    good = tmp_path / "calibration.toml"
+    search.write_calibration_toml(good, {"rudder_tau": 0.6}, {"seed": 1, "bounds": {}})
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("processing failed")
+
+    monkeypatch.setattr("spin_ocp.aerodata.processing.process", broken)
+    with pytest.raises(RuntimeError):
+        search.install(good, folder, progress=lambda *a: None)
+    assert _digest(folder) == before
+    assert not list(tmp_path.glob(".calibrate-*"))  # staging cleaned up
+
+
+def test_shipped_tables_rebuild_bit_for_bit_from_calibration_toml(tmp_path):
+    from spin_ocp.aerodata.processing import build_tables
+
+    folder = tmp_path / "wamira_like"
+    shutil.copytree(SHIPPED, folder)
+    build_tables(folder, force=True, progress=lambda *a: None)
+    for part in ("raw", "processed"):
+        for p in sorted((SHIPPED / part).glob("*.csv")):
+            assert (folder / part / p.name).read_bytes() == p.read_bytes(), p.name
+
+
+def test_calibration_file_is_validated(tmp_path):
+    bad = tmp_path / "calibration.toml"
+    bad.write_text("[parameters]\nrudder_tau = nan\n")
+    with pytest.raises(CalibrationError, match="rudder_tau"):
+        read_calibration(bad)
+    bad.write_text("[parameters]\nnot_a_field = 1.0\n")
+    with pytest.raises(CalibrationError, match="not_a_field"):
+        read_calibration(bad)
+
+
+def test_parameters_not_searched_keep_the_start_values(tmp_path):
+    from spin_ocp.synthetic.strip_model import StripParameters
+
+    start = StripParameters().replace(dihedral_rad=math.radians(11.0), cn_dip_amp=-0.1)
+    calls = []
+    calibrate(tmp_path / "o", bounds={"rudder_tau": (0.5, 0.7)}, budget=4, start=start,
+              evaluate_fn=_fake_evaluate(calls), show_progress=False)
+    assert all(p.dihedral_rad == pytest.approx(math.radians(11.0)) and p.cn_dip_amp == -0.1 for p in calls)
+    values, _ = read_calibration(tmp_path / "o" / "calibration.toml")
+    assert values["dihedral_deg"] == pytest.approx(11.0) and values["cn_dip_amp"] == -0.1
+    assert set(values) == {"dihedral_deg", "cn_dip_amp", "rudder_tau"}

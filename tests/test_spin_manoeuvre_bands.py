@@ -1,0 +1,192 @@
+"""The report's stall-spin-recovery manoeuvre on the shipped (SYNTHETIC) tables, starboard and
+port, against the requirement bands of Hill & Martin (1990) section 6.2 and Table 1.
+
+Every number is computed here from the time history (independently of
+``spin_ocp.synthetic.targets``, which is cross-checked against it). The bands are requirements;
+the ones the shipped calibration misses are marked ``xfail(strict=True)`` with the measured miss,
+so the test suite says which they are and notices when one starts to pass.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from spin_ocp.units import DEG, FT, KT
+
+#: the requirements (report section 6.2, figs 11-20, and Table 1)
+BANDS = {
+    "entry_max_speed_kt": (-math.inf, 95.0),
+    "entry_min_speed_kt": (65.0, 85.0),
+    "entry_time_to_alpha40_s": (-math.inf, 12.0),
+    "spin_alpha_deg": (46.0, 51.0),
+    "spin_omega_star": (0.33, 0.39),
+    "spin_period_s": (2.1, 2.5),
+    "recovery_time_s": (-math.inf, 4.0),
+    "peak_speed_after_anti_spin_s": (0.0, math.inf),
+    "peak_speed_kt": (190.0, 250.0),
+    "max_gamma_after_50s_deg": (-math.inf, 15.0),
+    "abs_final_gamma_deg": (-math.inf, 20.0),
+    "heading_change_deg": (15.0, 75.0),
+    "altitude_lost_ft": (7500.0, 10500.0),
+}
+TABLE1 = {"alpha_deg": (46.0, 52.0), "omega_star": (0.30, 0.38), "V_mps": (42.0, 48.0),
+          "beta_deg": (-7.0, -3.0), "Rs_m": (0.8, 1.5)}
+GLIDE = {"alpha_deg": (7.0, 9.5), "gamma_deg": (-7.5, -5.5), "de_deg": (-4.0, -1.5)}
+
+#: (direction, quantity) -> why the shipped calibration misses it (measured; MODEL.md section 10.5)
+_DIVE = "stick-fixed trim pulls out near trim C_L: Lanchester phugoid (MODEL.md 10.4)"
+KNOWN_MISSES = {
+    ("stbd", "entry_min_speed_kt"): "87 kt: the speed does not fall below 85 kt before alpha first passes 40 deg",
+    ("port", "entry_min_speed_kt"): "88 kt: the speed does not fall below 85 kt before alpha first passes 40 deg",
+    ("stbd", "spin_alpha_deg"): "51.4 deg: the developed spin oscillates (alpha 45-65 deg) about an unstable mode",
+    ("port", "spin_alpha_deg"): "51.1 deg: the developed spin oscillates about an unstable mode",
+    ("port", "spin_omega_star"): "0.324: the port spin is a little slower than the starboard one",
+    ("stbd", "recovery_time_s"): "5.7 s: the anti-spin rudder alone does not stop the flat spin (MODEL.md 10.4)",
+    ("port", "recovery_time_s"): "4.6 s: the anti-spin rudder alone does not stop the flat spin (MODEL.md 10.4)",
+    ("stbd", "peak_speed_kt"): "153 kt: " + _DIVE,
+    ("port", "peak_speed_kt"): "155 kt: " + _DIVE,
+    ("stbd", "max_gamma_after_50s_deg"): "+32 deg zoom: " + _DIVE,
+    ("port", "max_gamma_after_50s_deg"): "+37 deg zoom: " + _DIVE,
+    ("stbd", "abs_final_gamma_deg"): "32 deg at 70 s: the phugoid after the zoom",
+    ("port", "abs_final_gamma_deg"): "36 deg at 70 s: the phugoid after the zoom",
+    ("stbd", "heading_change_deg"): "+6 deg: the heading at the end follows the recovery's timing",
+    ("port", "heading_change_deg"): "+157 deg (port sense): the heading at the end follows the recovery's timing",
+    ("stbd", "altitude_lost_ft"): "6 528 ft: the shallow dive loses ~1 500 ft where the report's lost more",
+    ("port", "altitude_lost_ft"): "6 372 ft: the shallow dive loses ~1 500 ft where the report's lost more",
+}
+
+
+def _metrics(traj, summary, sign, b):
+    """The requirement quantities from the time history (sign +1 starboard, -1 port; b span, m)."""
+    t, V, alpha, gamma = traj.t, traj.column("V"), traj.column("alpha"), traj.column("gamma")
+    psi = np.unwrap(traj.column("psi"))
+    h = traj.column("altitude")
+    Omega = traj.column("Omega")
+    t_pro, t_anti = summary["stall_time_s"], summary["anti_spin_time_s"]
+    out = {}
+    k40 = np.nonzero((t >= t_pro) & (alpha > 40 * DEG))[0]
+    t40 = t[k40[0]] if k40.size else np.nan
+    entry = (t >= t_pro) & (t <= (t40 if k40.size else t_anti))
+    out["entry_time_to_alpha40_s"] = t40 - t_pro
+    out["entry_max_speed_kt"] = V[entry].max() / KT
+    out["entry_min_speed_kt"] = V[entry].min() / KT
+    win = (t >= t_anti - 10.0) & (t <= t_anti)
+    turns = sign * (psi[win][-1] - psi[win][0]) / (2 * np.pi)
+    out["spin_alpha_deg"] = alpha[win].mean() / DEG
+    # Omega* = Omega b / 2V with Omega the rate about the flight path
+    out["spin_omega_star"] = sign * np.mean(Omega[win] * b / (2 * V[win]))
+    out["spin_period_s"] = 10.0 / turns if turns > 0.5 else np.nan
+    # recovered: |Omega| < 0.2 rad/s from then on for at least 1 s
+    rec = np.nan
+    for k in np.nonzero((t >= t_anti) & (np.abs(Omega) < 0.2))[0]:
+        hold = (t >= t[k]) & (t <= t[k] + 1.0)
+        if t[k] + 1.0 <= t[-1] and np.all(np.abs(Omega[hold]) < 0.2):
+            rec = t[k] - t_anti
+            break
+    out["recovery_time_s"] = rec
+    k = int(np.argmax(V))
+    out["peak_speed_kt"] = V[k] / KT
+    out["peak_speed_after_anti_spin_s"] = t[k] - t_anti
+    out["max_gamma_after_50s_deg"] = gamma[t > 50.0].max() / DEG
+    out["abs_final_gamma_deg"] = abs(gamma[-1]) / DEG
+    d = sign * (psi[-1] - psi[0]) / DEG
+    out["heading_change_deg"] = (d + 180.0) % 360.0 - 180.0
+    out["altitude_lost_ft"] = (h[0] - h[-1]) / FT
+    return out
+
+
+@pytest.fixture(scope="module")
+def flights():
+    from spin_ocp import load_aircraft
+    from spin_ocp.synthetic.targets import fly
+
+    ac = load_aircraft("wamira_like")
+    out = {}
+    for direction, port in (("stbd", False), ("port", True)):
+        traj, summary, met = fly(ac, port=port)
+        out[direction] = (traj, summary, met, _metrics(traj, summary, -1.0 if port else 1.0, ac.geometry.b_m))
+    return out
+
+
+def _cases():
+    for direction in ("stbd", "port"):
+        for name in BANDS:
+            why = KNOWN_MISSES.get((direction, name))
+            marks = [pytest.mark.xfail(strict=True, reason=why)] if why else []
+            yield pytest.param(direction, name, marks=marks, id=f"{direction}-{name}")
+
+
+def test_bands_are_the_calibration_targets():
+    from spin_ocp.synthetic import targets
+
+    assert targets.MANOEUVRE_BANDS == BANDS
+    assert {k: v for k, v in targets.TABLE1_BANDS.items() if k != "stable"} == TABLE1
+    assert targets.GLIDE_BANDS == GLIDE
+
+
+def test_metrics_agree_with_the_calibration_code(flights):
+    for direction, (_, _, met, mine) in flights.items():
+        for name, v in mine.items():
+            theirs = met[name]
+            if np.isnan(v):
+                assert theirs is None, (direction, name)
+            else:
+                assert theirs == pytest.approx(v, rel=1e-6, abs=1e-9), (direction, name)
+
+
+@pytest.mark.parametrize("direction, name", list(_cases()))
+def test_manoeuvre_band(flights, direction, name):
+    value = flights[direction][3][name]
+    lo, hi = BANDS[name]
+    assert lo <= value <= hi, f"{direction} {name} = {value:.4g}, band [{lo}, {hi}]"
+
+
+def test_both_directions_spin_the_right_way(flights):
+    for direction, sign in (("stbd", 1.0), ("port", -1.0)):
+        summary = flights[direction][1]
+        assert np.sign(summary["turns"]) == sign and abs(summary["turns"]) > 4, direction
+        assert summary["spin_direction"].startswith("starboard" if sign > 0 else "port")
+
+
+@pytest.fixture(scope="module")
+def table1_mode(model):
+    from spin_ocp.spin.modes import find_spin_modes
+
+    modes = find_spin_modes(model, np.array([-25 * DEG, -25 * DEG, 0.0, 0.0]), 10000 * FT)
+    flat = [m for m in modes if 40 * DEG <= m.alpha <= 70 * DEG]
+    assert flat, f"no flat mode; modes at alpha {[round(m.alpha / DEG, 1) for m in modes]} deg"
+    return min(flat, key=lambda m: abs(m.alpha - 49 * DEG))
+
+
+@pytest.mark.xfail(strict=True, reason="the shipped tables' only mode at these controls is alpha 57.8 deg, "
+                   "V 41.4 m/s, beta -2.3 deg, R_s 0.77 m, unstable (max Re +0.037): MODEL.md 10.5")
+def test_table1_flat_mode(table1_mode):
+    m = table1_mode
+    got = {"alpha_deg": m.alpha / DEG, "omega_star": m.omega_star, "V_mps": m.V, "beta_deg": m.beta / DEG,
+           "Rs_m": m.Rs}
+    for name, (lo, hi) in TABLE1.items():
+        assert lo <= got[name] <= hi, (name, got[name])
+    assert m.stable and max(e.real for e in m.eigenvalues) < 0
+
+
+def test_glide_trim_90kt(model):
+    from spin_ocp.trim import rectilinear_trim
+
+    tr = rectilinear_trim(model, 90 * KT, 10000 * FT, 0.0).to_json()
+    for name, (lo, hi) in GLIDE.items():
+        assert lo <= tr[name] <= hi, (name, tr[name])
+
+
+def test_port_problem_file_is_the_mirror_of_the_report_manoeuvre():
+    import tomllib
+
+    from spin_ocp.synthetic.targets import MANOEUVRE_FILE, port_problem
+
+    stbd = tomllib.loads(MANOEUVRE_FILE.read_text())
+    port = tomllib.loads((MANOEUVRE_FILE.parent / "hill_martin_manoeuvre_port.toml").read_text())
+    mirrored = port_problem(stbd)
+    assert [e.get("dr_deg") for e in port["events"]] == [e.get("dr_deg") for e in mirrored["events"]]
+    assert [e.get("dr_deg") for e in port["events"]] == [None, 25.0, -25.0, "trim"]
+    for key in ("trim", "stall", "t_final_s", "dt_out_s", "rate_limits"):
+        assert port[key] == stbd[key]
