@@ -159,3 +159,81 @@ def test_parameters_not_searched_keep_the_start_values(tmp_path):
     values, _ = read_calibration(tmp_path / "o" / "calibration.toml")
     assert values["dihedral_deg"] == pytest.approx(11.0) and values["cn_dip_amp"] == -0.1
     assert set(values) == {"dihedral_deg", "cn_dip_amp", "rudder_tau"}
+
+
+# --- hard constraints, tunnel grid, c.g. ------------------------------------------------------------
+def _stub_evaluation(monkeypatch, glide, table1):
+    """targets.evaluate with the tables, trims and flights replaced by stubs; returns the flights made."""
+    from spin_ocp.synthetic import targets
+
+    flown = []
+    monkeypatch.setattr("spin_ocp.dynamics.SpinModel", lambda ac: None)
+    monkeypatch.setattr(targets, "glide_values", lambda model: dict(glide))
+    monkeypatch.setattr(targets, "table1_values", lambda model: dict(table1))
+
+    def fly(ac, port=False, **kw):
+        flown.append(port)
+        return None, {}, {"entry_time_to_alpha40_s": 5.0}
+
+    monkeypatch.setattr(targets, "fly", fly)
+    return flown
+
+
+GOOD_GLIDE = {"alpha_deg": 8.0, "gamma_deg": -6.5, "de_deg": -2.5, "da_deg": -1.0, "dr_deg": 1.0}
+GOOD_T1 = {"alpha_deg": 49.0, "omega_star": 0.34, "V_mps": 45.0, "beta_deg": -5.0, "Rs_m": 1.1, "stable": 1.0}
+
+
+@pytest.mark.parametrize("glide, table1, hard_miss", [
+    ({**GOOD_GLIDE, "de_deg": 1.0}, GOOD_T1, "glide.de_deg"),
+    (GOOD_GLIDE, {**GOOD_T1, "stable": 0.0}, "table1.stable"),
+    (GOOD_GLIDE, {**GOOD_T1, "alpha_deg": 57.8}, "table1.alpha_deg"),
+    (GOOD_GLIDE, {}, "table1.alpha_deg"),  # no flat mode found at all
+])
+def test_a_set_missing_a_hard_target_is_rejected_before_flying(monkeypatch, glide, table1, hard_miss):
+    from spin_ocp.synthetic import targets
+
+    flown = _stub_evaluation(monkeypatch, glide, table1)
+    r = targets.evaluate(None, aircraft=object())
+    assert r["rejected"] and r["objective"] >= targets.REJECTED
+    assert r["targets"][hard_miss]["violation"] > 0
+    assert flown == []  # its manoeuvres are not flown
+    assert all(r["targets"][k]["violation"] == targets.FAIL for k in r["targets"] if k.startswith(("stbd.", "port.")))
+
+
+def test_a_feasible_set_flies_both_ways_and_is_not_rejected(monkeypatch):
+    from spin_ocp.synthetic import targets
+
+    flown = _stub_evaluation(monkeypatch, GOOD_GLIDE, GOOD_T1)
+    r = targets.evaluate(None, aircraft=object())
+    assert not r["rejected"] and r["objective"] < targets.REJECTED  # REJECTED exceeds any feasible objective
+    assert flown == [False, True]
+    assert all(r["targets"][k]["violation"] == 0 for k in targets.HARD_TARGETS)
+    # without the hard constraints the same numbers give the same objective
+    assert targets.evaluate(None, aircraft=object(), hard=False)["objective"] == r["objective"]
+
+
+def test_tunnel_grid_comes_from_calibration_toml(tmp_path):
+    from spin_ocp.synthetic.wamira_like import FINE_ALPHA_DEG, REPORT_ALPHA_DEG, alpha_grid_for
+
+    assert alpha_grid_for(tmp_path) == REPORT_ALPHA_DEG  # no calibration.toml: the report's matrix
+    f = tmp_path / "calibration.toml"
+    search.write_calibration_toml(f, {"rudder_tau": 0.6}, {"seed": 1, "bounds": {}}, alpha_deg=FINE_ALPHA_DEG)
+    assert alpha_grid_for(tmp_path) == FINE_ALPHA_DEG
+    for bad in ("[0, 20, 10, 90]", "[0, 10, 20, nan, 90]", "[5, 10, 20, 90]"):
+        f.write_text(f"[parameters]\nrudder_tau = 0.6\n[tunnel]\nalpha_deg = {bad}\n")
+        with pytest.raises(CalibrationError, match="alpha_deg"):
+            alpha_grid_for(tmp_path)
+
+
+def test_install_writes_the_cg_into_aircraft_toml(tmp_path):
+    import tomllib
+
+    toml = tmp_path / "aircraft.toml"
+    shutil.copyfile(SHIPPED / "aircraft.toml", toml)
+    search.set_aircraft_cg(toml, 0.41)
+    cfg = tomllib.loads(toml.read_text())
+    assert cfg["mass"]["xcg_cbar"] == 0.41
+    assert cfg["geometry"] == tomllib.loads((SHIPPED / "aircraft.toml").read_text())["geometry"]
+    toml.write_text("[mass]\nmass_kg = 1.0\n")
+    with pytest.raises(CalibrationError, match="xcg_cbar"):
+        search.set_aircraft_cg(toml, 0.41)

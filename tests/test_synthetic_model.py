@@ -323,3 +323,22 @@ def test_port_spin_mirrors_starboard_spin_when_symmetric(sym):
                                rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(np.sort(port["eigenvalues"].real),
                                np.sort(stbd["eigenvalues"].real), atol=1e-5)
+
+
+def test_cg_shift_is_a_moment_transfer_at_zero_rates():
+    """Moving the c.g. aft by d (``cg_frac_cbar``) moves the whole airframe forward relative to it:
+    at zero body rates the forces are unchanged and the moments change by r x F with r = (d, 0, 0)."""
+    from spin_ocp.synthetic.strip_model import StripParameters, body_coefficients
+
+    p0 = StripParameters()
+    p1 = p0.replace(cg_frac_cbar=p0.cg_frac_cbar + 0.08)
+    d = 0.08 * p0.mac_m
+    a = np.radians(np.array([4.0, 12.0, 25.0, 50.0, 70.0]))
+    beta, de, dr, da = np.radians(6.0), np.radians(-10.0), np.radians(15.0), np.radians(5.0)
+    z = np.zeros_like(a)
+    C0 = body_coefficients(p0, a, beta + z, z, z, z, de + z, dr + z, da + z)
+    C1 = body_coefficients(p1, a, beta + z, z, z, z, de + z, dr + z, da + z)
+    np.testing.assert_allclose(C1[:, :3], C0[:, :3], atol=1e-12)
+    np.testing.assert_allclose(C1[:, 3], C0[:, 3], atol=1e-12)  # r parallel to x: no rolling moment
+    np.testing.assert_allclose(C1[:, 4], C0[:, 4] - d / p0.cbar_m * C0[:, 2], atol=1e-12)
+    np.testing.assert_allclose(C1[:, 5], C0[:, 5] + d / p0.b_m * C0[:, 1], atol=1e-12)

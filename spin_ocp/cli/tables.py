@@ -31,6 +31,9 @@ def add_parser(subparsers):
                         "calibration.toml")
     c.add_argument("--start", metavar="FILE", help="calibration.toml whose [parameters] start the search "
                    "(default: the aircraft's own calibration.toml)")
+    c.add_argument("--tunnel-grid", choices=("fine", "report"), default="fine",
+                   help="alpha grid of the synthetic tunnel: 'fine' (5 deg to 50 deg, 10 deg above; default) "
+                        "or 'report' (the report's 10 deg test matrix)")
     c.add_argument("--out", required=True, metavar="DIR", help="folder for history.csv, calibration.json, "
                    "calibration.toml")
     c.add_argument("--write", action="store_true", help="install the best set as the aircraft's "
@@ -68,14 +71,16 @@ def cmd_calibrate(args):
                                "can be calibrated")
     bounds = parse_param_args(args.param) or None
     from ..synthetic.search import params_from_values, read_calibration
-    from ..synthetic.wamira_like import parameters_for
+    from ..synthetic.wamira_like import FINE_ALPHA_DEG, REPORT_ALPHA_DEG, parameters_for
 
     start = params_from_values(read_calibration(args.start)[0]) if args.start else parameters_for(folder)
     rep = calibrate(args.out, bounds=bounds, budget=args.budget, seed=args.seed, popsize=args.popsize,
                     aircraft_folder=folder, write=args.write, show_progress=not args.no_progress,
-                    force=args.force, start=start)
+                    force=args.force, start=start,
+                    alpha_deg=FINE_ALPHA_DEG if args.tunnel_grid == "fine" else REPORT_ALPHA_DEG)
     worst = sorted(rep["targets"].items(), key=lambda kv: -kv[1]["violation"])
-    print(f"best objective {rep['objective']:.4g} after {rep['search']['evaluations']} evaluations")
+    print(f"best objective {rep['objective']:.4g} after {rep['search']['evaluations']} evaluations"
+          + (" (REJECTED: it misses a glide or Table-1 band)" if rep["rejected"] else ""))
     for name, r in worst:
         if r["violation"] > 0:
             print(f"  misses {name}: {r['value']} (band [{r['lo']}, {r['hi']}])")

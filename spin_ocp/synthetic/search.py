@@ -214,6 +214,7 @@ class _History:
 
     def add(self, values, result):
         row = {"eval": len(self.rows), "objective": result["objective"],
+               "rejected": int(bool(result.get("rejected", False))),
                "wall_time_s": result["wall_time_s"], **values,
                **{k: r["value"] for k, r in result["targets"].items()}}
         first = not self.rows
@@ -314,8 +315,8 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
               "evaluations": len(hist.rows), "stopped": stopped,
               "wall_time_s": time.perf_counter() - t0,
               "objective": "sum of squared band violations (band widths), capped at 10 per target; "
-                           "a set missing a glide or Table-1 band is rejected (1000 + those violations squared)",
-              "rejected_evaluations": sum(1 for r in hist.rows if r["objective"] >= 1000.0),
+                           "a set missing a glide or Table-1 band is rejected (10 000 + those violations squared)",
+              "rejected_evaluations": sum(r["rejected"] for r in hist.rows),
               "bounds": bounds}
     if final_fn is not None:  # the best set once more at full accuracy: the reported values
         best = {**best, "result": final_fn(params_from_values(best["values"]))}
@@ -337,6 +338,23 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     return report
 
 
+def parameters_cg(calibration_toml):
+    """The c.g. (fraction of the MAC) of a calibration.toml's parameter set."""
+    return params_from_values(read_calibration(calibration_toml)[0]).cg_frac_cbar
+
+
+def set_aircraft_cg(aircraft_toml, xcg_cbar):
+    """Write ``xcg_cbar`` into the [mass] table of an aircraft.toml (the line is rewritten in place,
+    the rest of the file kept): the flight model's c.g. must be the tables' moment reference."""
+    import re
+
+    path = Path(aircraft_toml)
+    text, n = re.subn(r"(?m)^xcg_cbar\s*=.*$", f"xcg_cbar = {float(xcg_cbar)!r}", path.read_text())
+    if n != 1:
+        raise CalibrationError(f"{path}: expected one 'xcg_cbar = ...' line in [mass], found {n}")
+    path.write_text(text)
+
+
 def install(calibration_toml, aircraft_folder=None, progress=print):
     """Make ``calibration_toml`` the shipped parameter set of the synthetic aircraft and rebuild
     its tables: everything is built in a staging copy of the folder first and swapped in at the
@@ -351,6 +369,7 @@ def install(calibration_toml, aircraft_folder=None, progress=print):
         stage = staging / folder.name
         shutil.copytree(folder, stage, ignore=shutil.ignore_patterns("raw", "processed", ".raw-*"))
         shutil.copyfile(calibration_toml, stage / CALIBRATION_FILE)
+        set_aircraft_cg(stage / "aircraft.toml", parameters_cg(calibration_toml))
         build_tables(stage, force=True, progress=progress)
         for part in ("raw", "processed"):
             old = folder / part
@@ -358,6 +377,7 @@ def install(calibration_toml, aircraft_folder=None, progress=print):
                 old.rename(staging / (part + ".old"))
             (stage / part).rename(old)
         shutil.copyfile(stage / CALIBRATION_FILE, folder / CALIBRATION_FILE)
+        shutil.copyfile(stage / "aircraft.toml", folder / "aircraft.toml")
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     progress(f"installed {calibration_toml} as {folder / CALIBRATION_FILE} and rebuilt the tables")

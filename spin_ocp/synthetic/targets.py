@@ -222,7 +222,8 @@ SEARCH_MAX_STEPS = 20000  #: CVODES steps per 10 s chunk during the search (a tu
 #: manoeuvres are not flown. "The recovery OCP converges" is checked on the final set only
 #: (``spin-ocp recover``; far too costly per evaluation).
 HARD_TARGETS = tuple(f"glide.{k}" for k in GLIDE_BANDS) + tuple(f"table1.{k}" for k in TABLE1_BANDS)
-REJECTED = 1000.0
+#: larger than any feasible objective (every soft target failed: 28 x FAIL**2 = 2 800)
+REJECTED = 10000.0
 
 
 def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=None, early_stop=False,
