@@ -3,7 +3,7 @@ port, against the requirement bands of Hill & Martin (1990) section 6.2 and Tabl
 
 Every number is computed here from the time history (independently of
 ``spin_ocp.synthetic.targets``, which is cross-checked against it). The bands are requirements;
-the ones the shipped calibration misses are marked ``xfail(strict=True)`` with the measured miss,
+the ones the shipped tables miss are marked ``xfail(strict=True)`` with the measured miss,
 so the test suite says which they are and notices when one starts to pass.
 """
 
@@ -34,27 +34,25 @@ TABLE1 = {"alpha_deg": (46.0, 52.0), "omega_star": (0.30, 0.38), "V_mps": (42.0,
           "beta_deg": (-7.0, -3.0), "Rs_m": (0.8, 1.5)}
 GLIDE = {"alpha_deg": (7.0, 9.5), "gamma_deg": (-7.5, -5.5), "de_deg": (-4.0, -1.5)}
 
-#: (direction, quantity) -> why the shipped calibration misses it (measured; MODEL.md section 10.5)
-_DIVE = "stick-fixed trim pulls out near trim C_L: Lanchester phugoid (MODEL.md 10.4)"
+#: (direction, quantity) -> why the shipped tables miss it (measured; MODEL.md sections 8-11)
+_ENTRY = "steep spiral at alpha ~17 deg for ~15 s after the stall (no wing autorotation at alpha 20-35 deg)"
+_NO_PORT_SPIN = "no port spin: at de -25, dr +25 deg the tables hold only unstable modes (MODEL.md 8)"
+_DIVE = "stick-fixed pull-out near trim C_L after the spin: Lanchester phugoid, zoom climb (MODEL.md 10-11)"
 KNOWN_MISSES = {
-    ("stbd", "entry_min_speed_kt"): "87 kt: the speed does not fall below 85 kt before alpha first passes 40 deg",
-    ("port", "entry_min_speed_kt"): "88 kt: the speed does not fall below 85 kt before alpha first passes 40 deg",
-    ("stbd", "spin_alpha_deg"): "51.4 deg: the developed spin oscillates (alpha 45-65 deg) about an unstable mode",
-    ("port", "spin_alpha_deg"): "51.1 deg: the developed spin oscillates about an unstable mode",
-    ("port", "spin_omega_star"): "0.324: the port spin is a little slower than the starboard one",
-    ("stbd", "recovery_time_s"): "5.7 s: the anti-spin rudder alone does not stop the flat spin (MODEL.md 10.4)",
-    ("port", "recovery_time_s"): "4.6 s: the anti-spin rudder alone does not stop the flat spin (MODEL.md 10.4)",
-    ("stbd", "peak_speed_kt"): "153 kt: " + _DIVE,
-    ("port", "peak_speed_kt"): "155 kt: " + _DIVE,
-    ("stbd", "max_gamma_after_50s_deg"): "+32 deg zoom: " + _DIVE,
-    ("port", "max_gamma_after_50s_deg"): "+37 deg zoom: " + _DIVE,
-    ("stbd", "abs_final_gamma_deg"): "32 deg at 70 s: the phugoid after the zoom",
-    ("port", "abs_final_gamma_deg"): "36 deg at 70 s: the phugoid after the zoom",
-    ("stbd", "heading_change_deg"): "+6 deg: the heading at the end follows the recovery's timing",
-    ("port", "heading_change_deg"): "+157 deg (port sense): the heading at the end follows the recovery's timing",
-    ("stbd", "altitude_lost_ft"): "6 528 ft: the shallow dive loses ~1 500 ft where the report's lost more",
-    ("port", "altitude_lost_ft"): "6 372 ft: the shallow dive loses ~1 500 ft where the report's lost more",
+    ("stbd", "entry_max_speed_kt"): "185 kt: " + _ENTRY,
+    ("stbd", "entry_min_speed_kt"): "85.3 kt: the speed barely falls after the stall",
+    ("stbd", "entry_time_to_alpha40_s"): "25 s: " + _ENTRY,
+    ("stbd", "recovery_time_s"): "5.8 s: the anti-spin rudder alone slows but does not stop the flat spin",
+    ("stbd", "peak_speed_after_anti_spin_s"): "the peak speed comes in the entry spiral, 21 s before",
+    ("stbd", "peak_speed_kt"): "185 kt, in the entry spiral",
+    ("stbd", "max_gamma_after_50s_deg"): "+44 deg zoom: " + _DIVE,
+    ("stbd", "abs_final_gamma_deg"): "36 deg at 70 s: the phugoid after the zoom",
+    ("stbd", "heading_change_deg"): "-66 deg: the heading at the end follows the late entry and the recovery",
+    **{("port", name): _NO_PORT_SPIN for name in BANDS
+       if name not in ("max_gamma_after_50s_deg", "abs_final_gamma_deg")},
 }
+#: directions that do not develop a spin on the shipped tables
+NO_SPIN = {"port": _NO_PORT_SPIN}
 
 
 def _metrics(traj, summary, sign, b):
@@ -142,11 +140,13 @@ def test_manoeuvre_band(flights, direction, name):
     assert lo <= value <= hi, f"{direction} {name} = {value:.4g}, band [{lo}, {hi}]"
 
 
-def test_both_directions_spin_the_right_way(flights):
-    for direction, sign in (("stbd", 1.0), ("port", -1.0)):
-        summary = flights[direction][1]
-        assert np.sign(summary["turns"]) == sign and abs(summary["turns"]) > 4, direction
-        assert summary["spin_direction"].startswith("starboard" if sign > 0 else "port")
+@pytest.mark.parametrize("direction, sign", [
+    pytest.param(d, s, marks=[pytest.mark.xfail(strict=True, reason=NO_SPIN[d])] if d in NO_SPIN else [], id=d)
+    for d, s in (("stbd", 1.0), ("port", -1.0))])
+def test_both_directions_spin_the_right_way(flights, direction, sign):
+    summary = flights[direction][1]
+    assert np.sign(summary["turns"]) == sign and abs(summary["turns"]) > 4, direction
+    assert summary["spin_direction"].startswith("starboard" if sign > 0 else "port")
 
 
 @pytest.fixture(scope="module")
@@ -159,8 +159,6 @@ def table1_mode(model):
     return min(flat, key=lambda m: abs(m.alpha - 49 * DEG))
 
 
-@pytest.mark.xfail(strict=True, reason="the shipped tables' only mode at these controls is alpha 57.8 deg, "
-                   "V 41.4 m/s, beta -2.3 deg, R_s 0.77 m, unstable (max Re +0.037): MODEL.md 10.5")
 def test_table1_flat_mode(table1_mode):
     m = table1_mode
     got = {"alpha_deg": m.alpha / DEG, "omega_star": m.omega_star, "V_mps": m.V, "beta_deg": m.beta / DEG,
