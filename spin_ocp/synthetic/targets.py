@@ -152,7 +152,7 @@ def table_aircraft(params, base="wamira_like", alpha_deg=None):
     """An :class:`~spin_ocp.aircraft.Aircraft` whose tables are the strip model ``params`` run
     through the synthetic tunnel and the report's processing (in a temporary folder; nothing is
     written to the shipped tables). ``alpha_deg``: the tunnel's alpha grid (default: the synthetic
-    tunnel's, ``wamira_like.ALPHA_DEG``). Mass, geometry and limits are those of ``base``, the c.g.
+    tunnel's, ``wamira_like.default_alpha_grid()``). Mass, geometry and limits are those of ``base``, the c.g.
     (``xcg_cbar``) that of ``params``."""
     from ..aerodata.processing import process
     from ..aircraft import load_aircraft

@@ -16,7 +16,7 @@ from ..aerodata.tables import check_unique_names, config_tag
 from ..units import deg2rad
 from .strip_model import StripParameters, damping_matrix, rotary_coefficients
 
-__all__ = ["default_parameters", "parameters_for", "alpha_grid_for", "REPORT_ALPHA_DEG", "FINE_ALPHA_DEG", "mass_properties", "ALPHA_DEG", "OMEGA_STAR",
+__all__ = ["default_parameters", "parameters_for", "alpha_grid_for", "default_alpha_grid", "REPORT_ALPHA_DEG", "FINE_ALPHA_DEG", "mass_properties", "ALPHA_DEG", "OMEGA_STAR",
            "TESTED_CONFIGS", "SYNTHETIC_NOTICE", "write_raw_runs", "full_grid",
            "run_filename", "COLUMNS", "DAMPING_COLUMNS"]
 
@@ -104,6 +104,14 @@ def _write_csv(path: Path, header, rows):
             fh.write(",".join(f"{x:.10g}" for x in row) + "\n")
 
 
+def default_alpha_grid() -> tuple:
+    """The tunnel's alpha grid (deg) of the shipped tables (``tables/wamira_like/calibration.toml``
+    [tunnel], else the report's ten angles); the default of :func:`write_raw_runs` and :func:`full_grid`."""
+    from ..aircraft import TABLES_DIR
+
+    return alpha_grid_for(TABLES_DIR / "wamira_like")
+
+
 def alpha_grid_for(folder) -> tuple:
     """The tunnel's alpha grid (deg) of an aircraft folder: ``[tunnel] alpha_deg`` of its
     calibration.toml, else the report's ten angles."""
@@ -115,9 +123,9 @@ def alpha_grid_for(folder) -> tuple:
 
 def write_raw_runs(directory, params=None, alpha_deg=None) -> list[Path]:
     """Write one CSV per tested run (and damping.csv) into ``directory``; return the paths.
-    ``alpha_deg``: the tunnel's alpha grid (deg; default :data:`ALPHA_DEG`)."""
+    ``alpha_deg``: the tunnel's alpha grid (deg; default :func:`default_alpha_grid`)."""
     params = default_parameters() if params is None else params
-    alpha_deg = ALPHA_DEG if alpha_deg is None else tuple(alpha_deg)
+    alpha_deg = default_alpha_grid() if alpha_deg is None else tuple(alpha_deg)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     a_deg, w_st = np.meshgrid(np.asarray(alpha_deg, float), np.asarray(OMEGA_STAR, float),
@@ -146,11 +154,13 @@ def write_raw_runs(directory, params=None, alpha_deg=None) -> list[Path]:
 
 
 def full_grid(params=None, de_deg=(-25, 0, 23), dr_deg=(-25, 0, 25), da_deg=(-18, 0, 18),
-              beta_deg=(-10, 0, 10)) -> np.ndarray:
-    """Model on the whole grid: shape (n_de, n_dr, n_da, n_beta, 10, 11, 6)."""
+              beta_deg=(-10, 0, 10), alpha_deg=None) -> np.ndarray:
+    """Model on the whole grid: shape (n_de, n_dr, n_da, n_beta, n_alpha, 11, 6); ``alpha_deg``
+    default :func:`default_alpha_grid`."""
     params = default_parameters() if params is None else params
+    alpha_deg = default_alpha_grid() if alpha_deg is None else tuple(alpha_deg)
     r = deg2rad
-    axes = [r(np.asarray(x, float)) for x in (de_deg, dr_deg, da_deg, beta_deg, ALPHA_DEG)]
+    axes = [r(np.asarray(x, float)) for x in (de_deg, dr_deg, da_deg, beta_deg, alpha_deg)]
     de, dr, da, be, al, om = np.meshgrid(*axes, np.asarray(OMEGA_STAR, float), indexing="ij",
                                          sparse=True)
     return rotary_coefficients(params, de, dr, da, be, al, om)
