@@ -48,23 +48,28 @@ CALIBRATION_FILE = "calibration.toml"
 OUTPUT_FILES = ("history.csv", "calibration.json", CALIBRATION_FILE, "calibration_history.png")
 
 #: the declared search space: parameter (edge units: degrees for the model's *_rad fields) ->
-#: (lower, upper). Each is physically motivated (MODEL.md section 10).
+#: (lower, upper), in the order the search sees them. Each is physically motivated (MODEL.md
+#: sections 10-11); this is the space of the second search's last run (s6, MODEL.md section 11).
 DEFAULT_BOUNDS = {
     "wing_rig_asym_deg": (0.0, 1.2),    # right wing rigged at higher incidence (rigging tolerance)
-    "asym_Cl": (-0.003, 0.003),         # remaining constant rolling-moment asymmetry
-    "tail_wake_depth": (0.3, 0.9),      # tailplane dynamic-pressure loss in the stalled wing's wake
-    "tail_wake_alpha_end_deg": (35.0, 55.0),  # body alpha where that wake passes above the tail
+    "asym_Cl": (-0.004, 0.003),         # remaining constant rolling-moment asymmetry
+    "asym_Cn": (-0.004, 0.002),         # remaining constant yawing-moment asymmetry
+    "tail_wake_depth": (0.4, 0.8),      # tailplane dynamic-pressure loss in the stalled wing's wake
+    "tail_wake_alpha_end_deg": (40.0, 55.0),  # body alpha where that wake passes above the tail
     "elevator_tau": (0.55, 0.70),       # elevator power (40-50 % chord elevator)
-    "rudder_tau": (0.55, 0.75),         # rudder power (45-55 % chord rudder)
+    "rudder_tau": (0.65, 0.80),         # rudder power (50-60 % chord rudder)
     "fin_shield_alpha_deg": (30.0, 50.0),  # body alpha where the tailplane wake reaches the fin
-    "fin_shield_depth": (0.2, 0.7),     # dynamic-pressure loss of the shielded lower fin
-    "ct_sep_amp": (0.30, 0.42),         # residual forward chord force: yaw balance of the flat spin
-    "fuse_cd_lateral": (0.30, 0.60),    # aft-fuselage cross-flow drag: yaw damping
-    "cn_dip_amp": (-0.3, 0.0),          # post-stall C_N loss of the wing section (autorotation)
-    "cn_dip_start_deg": (17.0, 30.0),   # where it begins (local section angle)
-    "cn_dip_end_deg": (28.0, 45.0),     # where the plateau is regained
-    "cg_frac_cbar": (0.30, 0.42),       # c.g. (fraction of the MAC): static margin, pitch damping/stiffness
-    "tail_incidence_deg": (-1.0, 6.0),  # tailplane rigging: keeps the glide elevator as the c.g. moves
+    "fin_shield_depth": (0.1, 0.5),     # dynamic-pressure loss of the shielded lower fin
+    "ct_sep_amp": (0.24, 0.35),         # residual forward chord force: yaw balance of the flat spin
+    "fuse_cd_lateral": (0.35, 0.60),    # aft-fuselage cross-flow drag: yaw damping
+    "cn_dip_amp": (-0.25, 0.0),         # post-stall C_N loss of the wing section (autorotation)
+    "cn_dip_start_deg": (18.0, 30.0),   # where it begins (local section angle)
+    "cn_dip_end_deg": (28.0, 42.0),     # where the plateau is regained
+    "dihedral_deg": (8.0, 12.0),        # roll balance of the flat spin
+    "cn_sep_power": (0.86, 0.92),       # shape of the separated C_N plateau: spin beta
+    "cg_frac_cbar": (0.38, 0.46),       # c.g. (fraction of the MAC): static margin 15-7 % (neutral point ~0.53)
+    "tail_incidence_deg": (3.0, 7.5),   # tailplane rigging: keeps the glide elevator as the c.g. moves aft
+    "fuse_cd_vertical": (0.7, 1.4),     # fuselage cross-flow drag in pitch: nose-down moment in the flat spin
 }
 
 
