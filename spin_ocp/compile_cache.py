@@ -48,9 +48,10 @@ ENV_CACHE = "SPIN_OCP_CACHE"
 ENV_FLAGS = "SPIN_OCP_CFLAGS"  #: optimisation flags of the code units, e.g. "-O2" (default -O1)
 LIBRARY = "code.so"
 META = "meta.json"
-FORMAT = 1  #: version of the entry layout; part of the key
+FORMAT = 2  #: version of the entry layout and build (2: tables assembled from raw doubles); part of the key
 DEFAULT_FLAGS = ("-O1",)
 DATA_FLAGS = ("-O0",)
+DATA_BIN = "data.bin"  #: raw doubles of the constant tables, read by the assembler (.incbin)
 
 
 class CompileError(SpinOcpError):
@@ -213,6 +214,36 @@ def split_constants(c_text: str, min_size=1000):
     return code, "/* constant tables of the generated code (spin_ocp.compile_cache) */\n" + "".join(data)
 
 
+_DATA = re.compile(r"^const double (\w+)\[(\d+)\] =\n  \{(.*?)\};\n", re.MULTILINE | re.DOTALL)
+
+
+def data_assembly(data_text: str):
+    """(assembly text, binary bytes) holding the constant tables of ``data_text`` (the second
+    file of :func:`split_constants`) as raw doubles, or None if a table does not parse.
+
+    The assembler copies the bytes in (``.incbin``) where a C compiler parses tens of MB of
+    decimal literals (15 s of the N = 100 recovery's compile); the values are the same doubles
+    (the literals are parsed here, correctly rounded, as the C compiler does)."""
+    import numpy as np
+
+    asm = ["\t.section .rodata"]
+    chunks, offset = [], 0
+    for m in _DATA.finditer(data_text):
+        sym, size = m.group(1), int(m.group(2))
+        values = np.array([float(v) for v in m.group(3).replace("\n", " ").split(",") if v.strip()])
+        if values.size != size:
+            return None
+        raw = values.astype("<f8").tobytes()
+        asm += ["\t.balign 16", f"\t.globl {sym}", f"\t.type {sym}, @object", f"\t.size {sym}, {len(raw)}",
+                f"{sym}:", f'\t.incbin "{DATA_BIN}", {offset}, {len(raw)}']
+        chunks.append(raw)
+        offset += len(raw)
+    if not chunks:
+        return None
+    asm.append('\t.section .note.GNU-stack,"",@progbits')
+    return "\n".join(asm) + "\n", b"".join(chunks)
+
+
 _ITEM = re.compile(r"^(?:/\*[^\n]*\*/\n)?(?=static int casadi_f\d+\(|CASADI_SYMBOL_EXPORT |struct casadi_thread_worker)",
                    re.MULTILINE)
 _FDEF = re.compile(r"^static int (casadi_f\d+)\(", re.MULTILINE)
@@ -273,18 +304,27 @@ def split_code(code: str, parts=2, min_bytes=2_000_000):
 def _compile(compiler, folder, c_text, flags, say, name):
     code, data = split_constants(c_text)
     objs, procs, units = [], [], []
-    for i, text in enumerate(split_code(code, parts=max(1, min(os.cpu_count() or 1, 4)))):
+    # twice as many code units as cores: compile times are uneven (one unit of two took 53 s, the
+    # other 24 s for the N = 100 recovery), so more, smaller units keep every core busy
+    for i, text in enumerate(split_code(code, parts=max(1, min(2 * (os.cpu_count() or 1), 8)))):
         (folder / f"code{i}.c").write_text(text)
         units.append((f"code{i}.c", flags))
-    if data is not None:
-        (folder / "data.c").write_text(data)
-        units.append(("data.c", DATA_FLAGS))
-    for src, fl in units:
+    def start(src, fl):
         obj = src[:-2] + ".o"
         cmd = list(compiler.command) + list(fl) + ["-fPIC", "-c", src, "-o", obj]
         procs.append((cmd, subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                             text=True)))
         objs.append(obj)
+
+    for src, fl in units:
+        start(src, fl)
+    if data is not None:  # while the code compiles
+        src, fl = _data_unit(compiler, folder, data)
+        units.append((src, fl))
+        if fl is None:  # assembled already
+            objs.append("data.o")
+        else:
+            start(src, fl)
     t0 = time.perf_counter()
     for cmd, p in procs:
         while True:
@@ -307,6 +347,26 @@ def _compile(compiler, folder, c_text, flags, say, name):
     for f in objs:
         (folder / f).unlink(missing_ok=True)
     return [src for src, _ in units]
+
+
+def _data_unit(compiler, folder, data):
+    """The constant tables as a unit to compile: assembly with the raw doubles (ELF platforms,
+    when the assembler takes it), else the C file at -O0. Returns (source name, flags)."""
+    import sys
+
+    if sys.platform.startswith("linux"):
+        made = data_assembly(data)
+        if made is not None:
+            asm, raw = made
+            (folder / DATA_BIN).write_bytes(raw)
+            (folder / "data.s").write_text(asm)
+            done = subprocess.run(list(compiler.command) + ["-c", "data.s", "-o", "data.o"], cwd=folder, check=False,
+                                  capture_output=True, text=True)
+            (folder / DATA_BIN).unlink()
+            if done.returncode == 0:
+                return ("data.s", None)  # None: assembled here, nothing left to compile
+    (folder / "data.c").write_text(data)
+    return ("data.c", DATA_FLAGS)
 
 
 def _children_cpu():

@@ -360,3 +360,44 @@ def test_loop_contraction_leaves_other_text_alone():
 
     other = RECURSIVE_TTV.replace("weight * w[i]", "w[i] * weight")
     assert with_loop_contraction("int f(void);\n" + other) == ("int f(void);\n" + other, False)
+
+
+def test_constant_tables_assemble_to_the_same_doubles():
+    """The tables' decimal literals become raw doubles, each the correctly rounded value of its
+    literal (what a C compiler makes of it), in order, one symbol per table."""
+    values = [0.1, -2.5e-300, 1.0 / 3.0, 6.02214076e23, -0.0]
+    body = ", ".join(repr(v) for v in values)
+    data = f"/* tables */\nconst double pre_c1[5] =\n  {{{body}}};\nconst double pre_c7[2] =\n  {{1.5,\n  -2.25}};\n"
+    asm, raw = cc.data_assembly(data)
+    assert np.array_equal(np.frombuffer(raw, "<f8"), np.array(values + [1.5, -2.25]))
+    assert ".globl pre_c1" in asm and ".globl pre_c7" in asm and f'"{cc.DATA_BIN}", 40, 16' in asm
+    assert cc.data_assembly(data.replace("[2]", "[3]")) is None  # a size that does not match: the C path
+
+
+def big_table_function():
+    """A B-spline with more coefficients than split_constants moves into the data unit."""
+    from spin_ocp.aerodata.interpolants import build_interpolant
+
+    grid = (np.linspace(0, 1, 40), np.linspace(-1, 1, 30))
+    vals = np.sin(3 * grid[0])[:, None, None] * np.cos(2 * grid[1])[None, :, None] + np.arange(2) * 0.1
+    tab = build_interpolant("big", ("a", "b"), grid, vals, ("c", "d"), pad=False)
+    x = ca.MX.sym("x", 2)
+    y = tab(x[0], x[1])
+    return ca.Function("big_table", [x], [y, ca.jacobian(y, x)])
+
+
+@needs_cc
+@pytest.mark.parametrize("platform", ["linux", "darwin"])
+def test_data_unit_assembled_or_compiled_gives_the_vm_values(cache, quick_flags, monkeypatch, platform):
+    """The constant tables as assembled raw doubles (ELF) or as C (elsewhere): same values as the VM."""
+    import sys
+
+    monkeypatch.setattr(sys, "platform", platform)
+    fun = big_table_function()
+    built = compiled.build_function(fun, compile=True, say=lambda m: None)
+    assert built.compiled
+    units = json.loads((Path(built.library).parent / cc.META).read_text())["units"]
+    assert ("data.s" if platform == "linux" else "data.c") in units
+    for x in np.random.default_rng(3).uniform([0, -1], [1, 1], (50, 2)):
+        for a, b in zip(fun(x), built.solver(x)):
+            assert np.allclose(np.asarray(b), np.asarray(a), rtol=1e-14, atol=1e-15)
