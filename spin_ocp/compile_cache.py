@@ -309,6 +309,7 @@ def _compile(compiler, folder, c_text, flags, say, name):
     for i, text in enumerate(split_code(code, parts=max(1, min(2 * (os.cpu_count() or 1), 8)))):
         (folder / f"code{i}.c").write_text(text)
         units.append((f"code{i}.c", flags))
+
     def start(src, fl):
         obj = src[:-2] + ".o"
         cmd = list(compiler.command) + list(fl) + ["-fPIC", "-c", src, "-o", obj]
