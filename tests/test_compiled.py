@@ -272,8 +272,11 @@ def test_compiled_spin_trim_and_its_newton_functions_equal_vm(cache, quick_flags
     zc = c.solve(u, 3048.0, guess)[0]
     assert np.allclose(zc, zv, rtol=1e-9, atol=1e-12)
     z1, e = zv * 1.01, np.array([0.0, 1.0, 0.0, 0.0])
+    scale, tangent = np.array([50.0, 1, 1, 1, 1, 1, 1]), np.ones(7) / np.sqrt(7.0)
+    w_pred = np.append(zv, u[1]) / scale + 0.01 * tangent
     for fv, fcc, args in ((vm.residual, c.residual, (z1, u, 3048.0)), (vm.jacobian, c.jacobian, (z1, u, 3048.0)),
-                          (vm.jacobian_along, c.jacobian_along, (z1, u, 3048.0, e))):
+                          (vm.jacobian_along, c.jacobian_along, (z1, u, 3048.0, e)),
+                          (vm.corrector, c.corrector, (w_pred, tangent, u, 3048.0, e, scale))):
         a, b = fv(*args), fcc(*args)
         for x, y in zip(a if isinstance(a, (list, tuple)) else [a], b if isinstance(b, (list, tuple)) else [b]):
             assert np.allclose(np.asarray(y), np.asarray(x), rtol=1e-12, atol=1e-14)

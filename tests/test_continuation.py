@@ -158,3 +158,25 @@ def test_atlas_batch_reusing_one_model_equals_cells_built_alone():
         for ma, mb in zip(alone["modes"], b["modes"]):
             assert ma["alpha_deg"] == pytest.approx(mb["alpha_deg"], abs=1e-9)
             assert ma["stable"] == mb["stable"]
+
+
+def test_one_call_corrector_equals_newton_steps_on_the_bordered_system(finder, flat_branch):
+    """The corrector Function's iterates are plain Newton steps on [res; t.(w - w_pred)] = 0:
+    the same point as the steps taken one by one from Python, quadratic decrease of the norms."""
+    from spin_ocp.spin.continuation import _SCALE, _UNIT, _eval, _tangent
+
+    br, k = flat_branch, 1
+    i = len(br.mu) // 3
+    w0 = np.append(br.z[i], br.mu[i]) / _SCALE
+    t = _tangent(_eval(finder, w0, U, ALT, k)[1])
+    wp = w0 + 0.03 * t
+    w, res, J, norms = (np.asarray(a, float) for a in finder.trimmer.corrector(wp, t, U, ALT, _UNIT[k], _SCALE))
+    norms = norms.ravel()
+    assert norms[0] > 1e-6 and norms[-1] < 1e-12 and norms[1] < norms[0] ** 1.5
+    wn = wp.copy()
+    for _ in range(len(norms) - 1):
+        F, Jp = _eval(finder, wn, U, ALT, k)
+        wn = wn - np.linalg.solve(np.vstack([Jp, t]), np.append(F, t @ (wn - wp)))
+    F, Jp = _eval(finder, wn, U, ALT, k)
+    assert np.allclose(w.ravel(), wn, rtol=0, atol=1e-12)
+    assert np.allclose(res.ravel(), F, atol=1e-13) and np.allclose(J, Jp, rtol=1e-10, atol=1e-12)

@@ -138,6 +138,25 @@ def test_full_trim_matches_direct_strip_trim(search):
     assert ref["V_mps"] == pytest.approx(fm.V, rel=0.05)
 
 
+@pytest.mark.parametrize("start", [(45.0, 48.0, -4.0, 0.30), (50.0, 52.0, -6.0, 0.34), (40.0, 45.0, -3.0, 0.28)])
+def test_quasi_newton_and_exact_hessian_trims_agree(model, finder, search, start):
+    """A single trim (limited-memory Hessian, the default) and the mode finder's trimmer (exact
+    Hessian) converge from the same start to the same flat spin, to the Newton polish's accuracy."""
+    from spin_ocp.spin.trim import SpinTrimmer
+
+    V, al, be, om = start
+    b = model.aircraft.geometry.b_m
+    guess = np.array([V, math.radians(al), math.radians(be), 2 * V * om / b, math.radians(al - 90), 0.0])
+    quasi = SpinTrimmer(model)
+    z_q, r_q = quasi.solve(U, ALT, guess)[:2]
+    z_e, r_e = finder.trimmer.solve(U, ALT, guess)[:2]
+    assert max(r_q, r_e) <= RESIDUAL_TOL
+    assert np.allclose(z_q, z_e, rtol=1e-8, atol=1e-10)
+    assert np.allclose(z_q, flat(search[0]).z, rtol=1e-8, atol=1e-10)
+    with pytest.raises(Exception, match="hessian"):
+        SpinTrimmer(model, hessian="gauss-newton")
+
+
 def test_trim_error_names_closest_point(model, finder):
     bad = np.array([150.0, math.radians(80), math.radians(30), 0.5, math.radians(60), math.radians(60)])
     with pytest.raises(TrimError) as exc:

@@ -22,6 +22,7 @@ from ..errors import ConvergenceError
 from ..progress import progress as progress_bar
 from ..units import rad2deg
 from .modes import Z_SCALE, ModeFinder, _same
+from .trim import CORRECTOR_STEPS
 
 PARAM_INDEX = {"de": 0, "dr": 1, "da": 2}
 _SCALE = np.append(Z_SCALE, 1.0)  #: scale of w = (z, mu)
@@ -66,6 +67,15 @@ def _eval(finder, ws, u, h, k):
     F, Jz, Jmu = (np.asarray(a, float) for a in finder.trimmer.jacobian_along(w[:6], uu, h, _UNIT[k]))
     J = np.hstack([Jz * _SCALE[:6], Jmu])
     return F.ravel(), J
+
+
+def _compiled_newton(finder, wp, t, u, h, k):
+    """:func:`~spin_ocp.spin.trim.continuation_corrector` from ``wp``: (w, res, J, iteration)
+    where ``iteration`` is the first Newton iterate whose bordered residual is below 1e-12, or
+    None (then w is the last iterate and the caller goes on with single steps)."""
+    w, F, J, norms = (np.asarray(a, float) for a in finder.trimmer.corrector(wp, t, u, h, _UNIT[k], _SCALE))
+    below = np.flatnonzero(norms.ravel() < 1e-12)
+    return w.ravel(), F.ravel(), J, (int(below[0]) if below.size and np.all(np.isfinite(w)) else None)
 
 
 def _tangent(J, prev=None):
@@ -114,8 +124,11 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
     stop = f"reached max_points = {max_points}"
     while len(pts) < max_points:
         wp = pts[-1] + h * ts[-1]
-        wn, ok = wp.copy(), False
-        for it in range(12):
+        wn, F, J, it = _compiled_newton(finder, wp, ts[-1], u, altitude_m, k)
+        ok = it is not None
+        first = CORRECTOR_STEPS if np.all(np.isfinite(wn)) else 0
+        wn = wn if first else wp.copy()
+        for it in ([] if ok else range(first, 12)):  # on from the last iterate, one step per call
             F, J = _eval(finder, wn, u, altitude_m, k)  # at wn: reused below when wn is accepted
             G = np.append(F, ts[-1] @ (wn - wp))
             if np.linalg.norm(G) < 1e-12:

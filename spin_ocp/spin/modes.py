@@ -73,7 +73,9 @@ class ModeFinder:
 
     def __init__(self, model, ipopt_options=None, compile=None):
         self.model = model
-        self.trimmer = SpinTrimmer(model, ipopt_options, compile=compile, extra=[reduced_dynamics(model)])
+        # the exact Hessian: the multi-start search must not miss a mode near a fold (spin.trim notes)
+        self.trimmer = SpinTrimmer(model, ipopt_options, compile=compile, extra=[reduced_dynamics(model)],
+                                   hessian="exact")
         self.f8 = self.trimmer.functions["f8"]  # compiled with the trim's library when it is
 
     def _sorted_eigenvalues(self, y, u, altitude_m):

@@ -10,8 +10,18 @@ seen by the aerodynamics) at the state built from z, scaled to O(1):
     I @ omega-dot / (m g L), L = (b, cbar, b)    (moment imbalance per weight x length)
 
 The square system is solved by Ipopt (zero objective, six equality constraints, exact
-Jacobian and Hessian from CasADi, sign of Omega fixed by its bounds), then polished by Newton
-steps on the square system until the scaled residual is <= 1e-12 (accepted if <= 1e-9).
+Jacobian from CasADi, sign of Omega fixed by its bounds), then polished by Newton steps on the
+square system until the scaled residual is <= 1e-12 (accepted if <= 1e-9).
+
+Ipopt's Hessian of the Lagrangian (``hessian``): a single trim from a guess uses its
+limited-memory (L-BFGS) approximation with the monotone barrier update. With a zero objective
+that Hessian is only sum(lambda_i d2g_i) and the multipliers vanish at the solution, so the
+tables' exact second derivatives (most of a solve's time and of its compiled C) buy no accuracy:
+from 50 random starts around the flat spin both succeed as often (49 and 48 of 50) and the
+quasi-Newton solve is about 1.6 times faster. The multi-start mode search
+(:class:`~spin_ocp.spin.modes.ModeFinder`) keeps the exact Hessian: it finds every mode from
+the same starts, where the quasi-Newton solve misses a mode near a fold (the steep 17.6 deg mode
+of the Table-1 controls).
 """
 
 from __future__ import annotations
@@ -28,6 +38,8 @@ from ..frames import gravity_direction_body, quaternion_from_euler
 from ..units import DEG, G0, rad2deg
 
 RESIDUAL_TOL = 1e-9  #: accepted scaled residual norm of a spin mode
+#: Ipopt Hessian of the Lagrangian -> its barrier update (see the module notes)
+HESSIANS = {"limited-memory": "monotone", "exact": "adaptive"}
 _POLISH_TOL = 1e-12
 
 
@@ -74,18 +86,46 @@ def spin_residual_function(model) -> ca.Function:
     return ca.Function("spin_residual", [z, u, h], [res], ["z", "u", "altitude"], ["res"])
 
 
+CORRECTOR_STEPS = 3  #: Newton steps of :func:`continuation_corrector` in one call
+
+
+def continuation_corrector(jac_along, steps=CORRECTOR_STEPS) -> ca.Function:
+    """``spin_corrector(w_pred, t, u, altitude, e, scale) -> (w, res, J, norms)``: Newton steps on
+    the bordered system [res(w); t . (w - w_pred)] = 0 of pseudo-arclength continuation, in one call.
+
+    ``w`` = (z, mu) / ``scale`` (7), ``mu`` the control along unit direction ``e`` (4) that
+    replaces that control of ``u``; ``t`` the unit tangent (7). From ``w_pred``, ``steps`` Newton
+    steps; returns the last iterate, the residual and the 6x7 Jacobian (scaled w) there and the
+    bordered residual norm at every iterate (``steps`` + 1), so that the caller can tell where it
+    converged and go on from the last iterate if it did not."""
+    wp, t, e, sc = ca.MX.sym("w_pred", 7), ca.MX.sym("t", 7), ca.MX.sym("e", 4), ca.MX.sym("scale", 7)
+    u, h = ca.MX.sym("u", 4), ca.MX.sym("altitude", 1)
+    w, norms = wp, []
+    for i in range(steps + 1):
+        wphys = w * sc
+        res, jz, jmu = jac_along(wphys[:6], u + e * (wphys[6] - ca.dot(e, u)), h, e)
+        J = ca.horzcat(ca.mtimes(jz, ca.diag(sc[:6])), jmu * sc[6])
+        G = ca.vertcat(res, ca.dot(t, w - wp))
+        norms.append(ca.norm_2(G))
+        if i < steps:
+            w = w - ca.solve(ca.vertcat(J, t.T), G)
+    return ca.Function("spin_corrector", [wp, t, u, h, e, sc], [w, res, J, ca.vertcat(*norms)],
+                       ["w_pred", "t", "u", "altitude", "e", "scale"], ["w", "res", "J", "norms"])
+
+
 class SpinTrimmer:
     """CasADi objects of the spin trim of one model (built once, reused over many solves).
 
     Holds the residual Function, its Jacobians and one Ipopt solver (controls and altitude are
     its parameters, the sign of Omega is set by the bounds), compiled from cached C when
-    ``compile`` allows (:func:`spin_ocp.compiled.build_nlpsol`). ``extra`` Functions (e.g. the
+    ``compile`` allows (:func:`spin_ocp.compiled.build_nlpsol`); ``hessian`` is Ipopt's Hessian of
+    the Lagrangian ("limited-memory" or "exact", see the module notes). ``extra`` Functions (e.g. the
     stability Jacobian of :class:`~spin_ocp.spin.modes.ModeFinder`) go into the same library and
     come back in ``functions`` by name. Build one per model and process; never pickle it (CasADi
     Functions do not travel between processes).
     """
 
-    def __init__(self, model, ipopt_options=None, compile=None, extra=()):
+    def __init__(self, model, ipopt_options=None, compile=None, extra=(), hessian="limited-memory"):
         from ..compiled import build_nlpsol
 
         self.model = model
@@ -97,15 +137,20 @@ class SpinTrimmer:
         newton_step = ca.Function("spin_residual_newton", [z, u, h], [r, jz])
         e = ca.MX.sym("e", 4)  # a control direction: continuation needs dres/du along one control only
         jac_along = ca.Function("spin_residual_jac_along", [z, u, h, e], [r, jz, ca.jtimes(r, u, e)])
+        corrector = continuation_corrector(jac_along)
         p = ca.vertcat(u, h)
         nlp = {"x": z, "p": p, "f": 0.0 * z[0], "g": r}
+        if hessian not in HESSIANS:
+            from ..errors import InputError
+
+            raise InputError(f"hessian = {hessian!r}: unknown; allowed: {sorted(HESSIANS)}")
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-11, "ipopt.max_iter": 100,
-                "ipopt.mu_strategy": "adaptive", "ipopt.nlp_scaling_method": "none",
-                "error_on_fail": False}
+                "ipopt.hessian_approximation": hessian, "ipopt.mu_strategy": HESSIANS[hessian],
+                "ipopt.nlp_scaling_method": "none", "error_on_fail": False}
         opts.update(ipopt_options or {})
         self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile, auto_compiles=False,
-                                  extra=[residual, jacobian, newton_step, jac_along, *extra])
+                                  extra=[residual, jacobian, newton_step, jac_along, corrector, *extra])
         self.solver = self.build.solver
         #: name -> Function, compiled with the solver when it is (Newton polish, continuation, extra)
         self.functions = self.build.functions
@@ -114,6 +159,8 @@ class SpinTrimmer:
         self._newton_step = self.functions["spin_residual_newton"]
         #: (z, u, h, e) -> (res, dres/dz, dres/du @ e): the Jacobian along one control direction e
         self.jacobian_along = self.functions["spin_residual_jac_along"]
+        #: the pseudo-arclength corrector of a continuation point (:func:`continuation_corrector`)
+        self.corrector = self.functions["spin_corrector"]
 
     def bounds(self, sign):
         """Box of (V, alpha, beta, Omega, theta, phi) for a spin of the given sign of Omega."""
