@@ -1,5 +1,5 @@
-"""Benchmark: steady-spin trim, Ipopt with exact CasADi derivatives vs scipy least_squares with
-finite differences, on the same 6x6 spin residual (``spin_residual_function``, evaluated in numpy
+"""Benchmark: steady-spin trim, Ipopt with CasADi's exact Jacobian (a single trim's limited-memory
+Hessian; also the mode finder's exact Hessian, compiled) vs scipy least_squares with finite differences, on the same 6x6 spin residual (``spin_residual_function``, evaluated in numpy
 through the CasADi Function), from the same random starts, in one run.
 
     python bench/bench_spin_trim.py [--starts 50] [--out bench/results/spin_trim.json]
@@ -44,8 +44,9 @@ def starts(n, b, seed=7):
 
 
 def measure(n_starts=50, seed=7, compiled=True):
-    """Ipopt exact (virtual machine, and compiled C when ``compiled``) vs scipy least_squares FD
-    from the same ``n_starts`` random starts.
+    """Ipopt (exact Jacobian, the single trim's limited-memory Hessian; virtual machine, and
+    compiled C when ``compiled``, also with the mode finder's exact Hessian) vs scipy
+    least_squares FD from the same ``n_starts`` random starts.
 
     Returns ``(summary, ratio, rows)``: per solver median time, median time of the successful
     solves, success rate and n; ratio = median scipy time / median Ipopt time; rows per start.
@@ -54,6 +55,7 @@ def measure(n_starts=50, seed=7, compiled=True):
     model = SpinModel(ac)
     tr = SpinTrimmer(model, compile=False)
     trc = SpinTrimmer(model, compile=True) if compiled else None  # compiles once into $SPIN_OCP_CACHE
+    tre = SpinTrimmer(model, compile=True, hessian="exact") if compiled else None
     u = np.array([math.radians(-25), math.radians(-25), 0.0, 0.0])
     h = ft2m(10000.0)
     lo, hi = tr.bounds(1.0)
@@ -65,12 +67,13 @@ def measure(n_starts=50, seed=7, compiled=True):
     S = starts(n_starts, ac.geometry.b_m, seed)
     tr.solve(u, h, S[0])  # warm-up (JIT-free, but first-call allocations)
     fun(S[0])
-    rows = {"ipopt_exact": [], "scipy_least_squares_fd": []}
+    rows = {"ipopt": [], "scipy_least_squares_fd": []}
     if trc is not None:
-        rows["ipopt_exact_compiled"] = []
+        rows["ipopt_compiled"], rows["ipopt_exact_hessian_compiled"] = [], []
         trc.solve(u, h, S[0])
+        tre.solve(u, h, S[0])
     for z0 in S:
-        for name, t in (("ipopt_exact", tr), ("ipopt_exact_compiled", trc)):
+        for name, t in (("ipopt", tr), ("ipopt_compiled", trc), ("ipopt_exact_hessian_compiled", tre)):
             if t is None:
                 continue
             z, r, it, dt, status, inside = t.solve(u, h, z0)
@@ -89,7 +92,7 @@ def measure(n_starts=50, seed=7, compiled=True):
         ok = np.array([x["ok"] for x in v])
         summary[k] = {"median_time_s": float(np.median(t)), "median_time_successful_s":
                       float(np.median(t[ok])) if ok.any() else None, "success_rate": float(ok.mean()), "n": len(v)}
-    ratio = summary["scipy_least_squares_fd"]["median_time_s"] / summary["ipopt_exact"]["median_time_s"]
+    ratio = summary["scipy_least_squares_fd"]["median_time_s"] / summary["ipopt"]["median_time_s"]
     return summary, ratio, rows
 
 
@@ -109,7 +112,7 @@ def main(argv=None):
     write_json(args.out, data)
     for k, s in summary.items():
         print(f"{k:24s} median {s['median_time_s'] * 1e3:8.2f} ms   success {s['success_rate']:.0%}")
-    print(f"ratio (scipy FD / Ipopt exact), median time: {ratio:.1f}x   [{platform.platform()}, "
+    print(f"ratio (scipy FD / Ipopt), median time: {ratio:.1f}x   [{platform.platform()}, "
           f"{os.cpu_count()} CPUs]  -> {args.out}")
     return 0
 

@@ -10,7 +10,7 @@ Rows (see bench/README.md):
 2. 70 s: ``run_manoeuvre`` of problems/hill_martin_manoeuvre.toml (trim, stall search,
    pre-stall and main simulation; the aircraft tables loaded once before), the bare main
    ``simulate`` call (CVODES), 7000 C / VM RK4 steps, and JSBSim flying 70 s;
-3. steady-spin trim: Ipopt exact derivatives vs scipy least_squares finite differences;
+3. steady-spin trim: Ipopt with exact Jacobians vs scipy least_squares finite differences;
 4. recovery OCP: Ipopt solve time at N = 40 (and N = 100 unless --quick), on CasADi's virtual
    machine and from compiled, cached C (spin_ocp.compiled; first compile timed apart), with the
    rockit peer (the same OCP in rockit's MultipleShooting + Ipopt) and the CLI wall time of
@@ -238,7 +238,7 @@ def main(argv=None):
 
     c, vm = st["c_step_s"], st["vm_step_s"]
     jc, jl = js["c172x"], js["spin_linear"]
-    ip, sp = trim_summary["ipopt_exact"], trim_summary["scipy_least_squares_fd"]
+    ip, sp = trim_summary["ipopt"], trim_summary["scipy_least_squares_fd"]
     ref70 = jc["flight"]
     rows = [  # (section, what, median, unit-kind, repeats, ratio, ratio meaning)
         ("1", "generated C RK4 step (C loop)", c, "t", R["steps"], 1.0, "/ C step"),
@@ -261,15 +261,17 @@ def main(argv=None):
         ("2", "JSBSim c172x flying 70 s (8400 run())", ref70, "t", R["jsbsim"], 1.0, "/ JSBSim c172x 70 s"),
         ("2", "JSBSim spin_linear flying 70 s (8400 run())", jl["flight"], "t", R["jsbsim"], jl["flight"] / ref70,
          "/ JSBSim c172x 70 s"),
-        ("3", f"spin trim Ipopt exact (success {ip['success_rate']:.0%})", ip["median_time_s"], "t", ip["n"], 1.0,
-         "/ Ipopt trim"),
+        ("3", f"spin trim Ipopt, L-BFGS Hessian (success {ip['success_rate']:.0%})", ip["median_time_s"], "t",
+         ip["n"], 1.0, "/ Ipopt trim"),
         ("3", f"spin trim scipy least_squares FD (success {sp['success_rate']:.0%})", sp["median_time_s"], "t",
          sp["n"], trim_ratio, "/ Ipopt trim"),
     ]
-    if "ipopt_exact_compiled" in trim_summary:
-        ic = trim_summary["ipopt_exact_compiled"]
-        rows.append(("3", f"spin trim Ipopt exact, compiled C (success {ic['success_rate']:.0%})", ic["median_time_s"],
-                     "t", ic["n"], ic["median_time_s"] / ip["median_time_s"], "/ Ipopt trim"))
+    if "ipopt_compiled" in trim_summary:
+        ic, ie = trim_summary["ipopt_compiled"], trim_summary["ipopt_exact_hessian_compiled"]
+        rows.append(("3", f"spin trim Ipopt, exact Hessian (mode finder), compiled C (success {ie['success_rate']:.0%})",
+                     ie["median_time_s"], "t", ie["n"], ie["median_time_s"] / ip["median_time_s"], "/ Ipopt trim"))
+        rows.append(("3", f"spin trim Ipopt, L-BFGS Hessian, compiled C (success {ic['success_rate']:.0%})",
+                     ic["median_time_s"], "t", ic["n"], ic["median_time_s"] / ip["median_time_s"], "/ Ipopt trim"))
         rows.append(("3", "  scipy FD / compiled Ipopt trim", sp["median_time_s"] / ic["median_time_s"], "x",
                      ic["n"], sp["median_time_s"] / ic["median_time_s"], "target >= 5"))
     vm_rows = {r["N"]: r for r in rec if r["compile"] is False}
@@ -327,7 +329,7 @@ def main(argv=None):
                           "c_rk4_7000": st["c_70_s"], "fast_c_rk4_7000": st["fast_70_s"],
                           "casadi_vm_mapaccum7000": st["vm_70_s"],
                           "jsbsim_c172x": jc["flight"], "jsbsim_spin_linear": jl["flight"]},
-            "spin_trim_s": {"ipopt_exact": ip["median_time_s"], "scipy_least_squares_fd": sp["median_time_s"]},
+            "spin_trim_s": {"ipopt": ip["median_time_s"], "scipy_least_squares_fd": sp["median_time_s"]},
             "recovery_solve_s": {f"{r['N']}_{'compiled' if r['compile'] else 'vm'}": r["median_solve_time_s"]
                                  for r in rec},
             "recovery_first_compile_s": rec_compile.get("compile_time_s"),
