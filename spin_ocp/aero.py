@@ -19,6 +19,13 @@ from .aerodata.tables import DAMPING_FULL, FORCE_MOMENT
 XZ = (FORCE_MOMENT.index("Cx"), FORCE_MOMENT.index("Cz"))
 
 
+def table_control_ranges(database):
+    """Control ranges of a data base's tables, rad: {'de': (lo, hi), 'dr': ..., 'da': ...}."""
+    de, dr = database.base_breakpoints[:2]
+    da = database.aileron_breakpoints[0]
+    return {"de": (de[0], de[-1]), "dr": (dr[0], dr[-1]), "da": (da[0], da[-1])}
+
+
 class TableAero:
     """CasADi interpolants of a processed :class:`~spin_ocp.aerodata.database.AeroDatabase`.
 
@@ -45,9 +52,7 @@ class TableAero:
     @property
     def control_ranges(self):
         """Table ranges of the controls, rad: {'de': (lo, hi), 'dr': ..., 'da': ...}."""
-        de, dr = self.database.base_breakpoints[:2]
-        da = self.database.aileron_breakpoints[0]
-        return {"de": (de[0], de[-1]), "dr": (dr[0], dr[-1]), "da": (da[0], da[-1])}
+        return table_control_ranges(self.database)
 
     @property
     def max_lift_rate(self):

@@ -23,6 +23,7 @@ import pytest
 import spin_ocp
 from spin_ocp import codegen
 from spin_ocp.dynamics import STATE_NAMES
+from envelope import random_points  # tests/envelope.py
 
 pytestmark = [
     pytest.mark.slow,
@@ -55,25 +56,6 @@ def built(aircraft, tmp_path_factory):
 def functions(aircraft, built):
     out, _ = built
     return codegen.build_functions(aircraft), codegen.load(out)
-
-
-def random_points(aircraft, n=N, seed=6):
-    """States across the envelope and controls within limits, as (13, n) and (4, n) arrays."""
-    rng = np.random.default_rng(seed)
-    deg = math.pi / 180
-    X = np.zeros((13, n))
-    X[0] = rng.uniform(25, 140, n)
-    X[1] = rng.uniform(-30 * deg, 120 * deg, n)
-    X[2] = rng.uniform(-40 * deg, 40 * deg, n)
-    X[3:6] = rng.uniform(-4, 4, (3, n))  # |Omega*| up to ~0.9 at 25 m/s
-    qq = rng.normal(size=(4, n))
-    X[6:10] = qq / np.linalg.norm(qq, axis=0)
-    X[10:12] = rng.uniform(-5000, 5000, (2, n))
-    X[12] = rng.uniform(0, 6000, n)
-    lim = aircraft.controls.limits
-    U = np.vstack([rng.uniform(*lim["de"], n), rng.uniform(*lim["dr"], n), rng.uniform(*lim["da"], n),
-                   rng.uniform(0, aircraft.thrust.max_N, n)])
-    return X, U
 
 
 def rel_err(c, p):

@@ -22,6 +22,7 @@ import spin_ocp
 from spin_ocp import codegen, codegen_fast
 from spin_ocp.aero import TableAero
 from spin_ocp.dynamics import SpinModel, make_state
+from envelope import random_points  # tests/envelope.py
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
@@ -63,24 +64,6 @@ def fast(model, tmp_path_factory):
 @pytest.fixture(scope="module")
 def rk4_ref(aircraft, model):
     return codegen.build_functions(aircraft, model)["spin_rk4"]
-
-
-def random_points(aircraft, n, seed):
-    """States across the envelope and controls within limits, (13, n) and (4, n)."""
-    rng = np.random.default_rng(seed)
-    X = np.zeros((13, n))
-    X[0] = rng.uniform(25, 140, n)
-    X[1] = rng.uniform(-30 * DEG, 120 * DEG, n)
-    X[2] = rng.uniform(-40 * DEG, 40 * DEG, n)
-    X[3:6] = rng.uniform(-4, 4, (3, n))
-    qq = rng.normal(size=(4, n))
-    X[6:10] = qq / np.linalg.norm(qq, axis=0)
-    X[10:12] = rng.uniform(-5000, 5000, (2, n))
-    X[12] = rng.uniform(0, 6000, n)
-    lim = aircraft.controls.limits
-    U = np.vstack([rng.uniform(*lim["de"], n), rng.uniform(*lim["dr"], n), rng.uniform(*lim["da"], n),
-                   rng.uniform(0, aircraft.thrust.max_N, n)])
-    return X, U
 
 
 def spin_states(aircraft, model, fast):

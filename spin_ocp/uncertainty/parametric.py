@@ -201,9 +201,9 @@ class ParametricTableAero:
     # ---- the TableAero interface -----------------------------------------------------------
     @property
     def control_ranges(self):
-        de, dr = self.database.base_breakpoints[:2]
-        da = self.database.aileron_breakpoints[0]
-        return {"de": (de[0], de[-1]), "dr": (dr[0], dr[-1]), "da": (da[0], da[-1])}
+        from ..aero import table_control_ranges
+
+        return table_control_ranges(self.database)
 
     @property
     def max_lift_rate(self):
