@@ -170,7 +170,7 @@ def test_one_call_corrector_equals_newton_steps_on_the_bordered_system(finder, f
     w0 = np.append(br.z[i], br.mu[i]) / _SCALE
     t = _tangent(_eval(finder, w0, U, ALT, k)[1])
     wp = w0 + 0.03 * t
-    w, res, J, norms = (np.asarray(a, float) for a in finder.trimmer.corrector(wp, t, U, ALT, _UNIT[k], _SCALE))
+    w, res, J, norms, t_next = (np.asarray(a, float) for a in finder.trimmer.corrector(wp, t, U, ALT, _UNIT[k], _SCALE))
     norms = norms.ravel()
     assert norms[0] > 1e-6 and norms[-1] < 1e-12 and norms[1] < norms[0] ** 1.5
     wn = wp.copy()
@@ -180,3 +180,5 @@ def test_one_call_corrector_equals_newton_steps_on_the_bordered_system(finder, f
     F, Jp = _eval(finder, wn, U, ALT, k)
     assert np.allclose(w.ravel(), wn, rtol=0, atol=1e-12)
     assert np.allclose(res.ravel(), F, atol=1e-13) and np.allclose(J, Jp, rtol=1e-10, atol=1e-12)
+    # the returned tangent is the SVD null vector of J at the point, oriented along t
+    assert np.allclose(t_next.ravel(), _tangent(Jp, t), rtol=0, atol=1e-12)

@@ -22,7 +22,7 @@ from ..errors import ConvergenceError
 from ..progress import progress as progress_bar
 from ..units import rad2deg
 from .modes import Z_SCALE, ModeFinder, _same
-from .trim import CORRECTOR_STEPS
+from .trim import CORRECTOR_STEPS, spin_axis_body
 
 PARAM_INDEX = {"de": 0, "dr": 1, "da": 2}
 _SCALE = np.append(Z_SCALE, 1.0)  #: scale of w = (z, mu)
@@ -60,7 +60,42 @@ class Branch:
                                    "thrust_N": float(self.u[3])}, "altitude_m": self.altitude_m, "stop_reason": self.stop_reason}
 
 
+class _Call:
+    """A CasADi Function evaluated on bound numpy buffers (``Function.buffer``): no argument
+    conversion per call. Inputs are dense vectors; ``__call__`` returns the dense outputs
+    (column-major ravel), overwritten by the next call, so copy what is kept."""
+
+    def __init__(self, f):
+        self._buf, self._eval = f.buffer()
+        self.name = f.name()
+        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self._nz = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        self._dense = [np.zeros(f.numel_out(i)) for i in range(f.n_out())]
+        self._where = [np.array(f.sparsity_out(i).find(), int) for i in range(f.n_out())]
+        for i, a in enumerate(self.args):
+            if f.nnz_in(i) != f.numel_in(i):
+                raise ValueError(f"{self.name}: input {i} is not dense")
+            self._buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self._nz):
+            self._buf.set_res(i, memoryview(r))
+
+    def __call__(self, *args):
+        """Set the first ``len(args)`` inputs (the others keep their values), evaluate."""
+        for a, v in zip(self.args, args):
+            a[:] = v
+        self._eval()
+        if self._buf.ret() != 0:
+            raise ConvergenceError(f"{self.name}: evaluation failed (return code {self._buf.ret()})")
+        for d, r, i in zip(self._dense, self._nz, self._where):
+            if r.size == d.size:
+                d[:] = r
+            else:
+                d[i] = r
+        return self._dense
+
+
 def _eval(finder, ws, u, h, k):
+    """(res(w), 6x7 Jacobian in scaled w) at scaled w = ``ws`` (``SpinTrimmer.jacobian_along``)."""
     w = ws * _SCALE
     uu = u.copy()
     uu[k] = w[6]
@@ -69,13 +104,15 @@ def _eval(finder, ws, u, h, k):
     return F.ravel(), J
 
 
-def _compiled_newton(finder, wp, t, u, h, k):
-    """:func:`~spin_ocp.spin.trim.continuation_corrector` from ``wp``: (w, res, J, iteration)
-    where ``iteration`` is the first Newton iterate whose bordered residual is below 1e-12, or
-    None (then w is the last iterate and the caller goes on with single steps)."""
-    w, F, J, norms = (np.asarray(a, float) for a in finder.trimmer.corrector(wp, t, u, h, _UNIT[k], _SCALE))
-    below = np.flatnonzero(norms.ravel() < 1e-12)
-    return w.ravel(), F.ravel(), J, (int(below[0]) if below.size and np.all(np.isfinite(w)) else None)
+def _compiled_newton(corrector, wp, t):
+    """:func:`~spin_ocp.spin.trim.continuation_corrector` (a :class:`_Call` with u, altitude, e and
+    scale bound) from ``wp``: (w, res, J, tangent, iteration) where ``iteration`` is the first
+    Newton iterate whose bordered residual is below 1e-12, or None (then w is the last iterate
+    and the caller goes on with single steps)."""
+    w, F, J, norms, t_next = corrector(wp, t)
+    below = np.flatnonzero(norms < 1e-12)
+    return (w.copy(), F.copy(), J.reshape(7, 6).T.copy(), t_next.copy(),
+            int(below[0]) if below.size and np.all(np.isfinite(w)) else None)
 
 
 def _tangent(J, prev=None):
@@ -84,6 +121,21 @@ def _tangent(J, prev=None):
     if prev is not None and t @ prev < 0:
         t = -t
     return t
+
+
+def _eigenvalues(finder, Z, mus, u, h, k):
+    """Eigenvalues of the 8-state dynamics at the branch points (``ModeFinder.eigenvalues``: the
+    Jacobian of ``f8`` at y = (V, alpha, beta, Omega k_B, theta, phi)), each sorted by decreasing
+    real part, then increasing imaginary part."""
+    k_b = np.array(spin_axis_body(Z[:, 4], Z[:, 5], np)).T
+    Y = np.hstack([Z[:, :3], Z[:, 3:4] * k_b, Z[:, 4:]])
+    f8 = _Call(finder.f8)
+    f8(Y[0], u, h)
+    A = np.empty((len(Y), 8, 8))
+    for i, (y, mu) in enumerate(zip(Y, mus)):
+        f8.args[1][k] = mu
+        A[i] = f8(y)[1].reshape(8, 8).T
+    return [ev[np.lexsort((ev.imag, -ev.real))] for ev in np.linalg.eigvals(A)]
 
 
 def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, max_step=0.05,
@@ -120,12 +172,15 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
     if t[6] * direction < 0:
         t = -t
     pts, ts, resn = [w.copy()], [t.copy()], [res]  # resn: scaled residual norm at each point
+    corrector = _Call(finder.trimmer.corrector)
+    corrector(np.zeros(7), np.zeros(7), u, altitude_m, _UNIT[k], _SCALE)  # binds u, altitude, e, scale
     h = step
     stop = f"reached max_points = {max_points}"
     while len(pts) < max_points:
         wp = pts[-1] + h * ts[-1]
-        wn, F, J, it = _compiled_newton(finder, wp, ts[-1], u, altitude_m, k)
+        wn, F, J, t_next, it = _compiled_newton(corrector, wp, ts[-1])
         ok = it is not None
+        t_next = t_next if ok else None  # the tangent at wn, unless the steps below move wn
         first = CORRECTOR_STEPS if np.all(np.isfinite(wn)) else 0
         wn = wn if first else wp.copy()
         for it in ([] if ok else range(first, 12)):  # on from the last iterate, one step per call
@@ -152,7 +207,8 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
         if np.any(zf < lo) or np.any(zf > hi):
             stop = "left the physical box (V, alpha, beta, Omega, theta, phi)"
             break
-        t = _tangent(J, ts[-1])  # J is the Jacobian at wn (the corrector's last evaluation)
+        # the tangent at wn: from the compiled corrector, or from J, the Jacobian at wn (the last evaluation)
+        t = t_next if t_next is not None else _tangent(J, ts[-1])
         # stop at mu_end or at the control range: place the last point on it (corrector at fixed mu)
         target = None
         for cand, why in ((mu_end, "reached the end value"), (mu_lo, "reached the control range"),
@@ -189,14 +245,9 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
     W = np.array(pts) * _SCALE
     mus, Z = W[:, 6], W[:, :6]
     b = model.aircraft.geometry.b_m
-    eigs, stable, maxre = [], [], []
-    for zi, mi in zip(Z, mus):
-        uu = u.copy()
-        uu[k] = mi
-        ev = finder.eigenvalues(zi, uu, altitude_m)
-        eigs.append(ev)
-        stable.append(bool(np.max(ev.real) < 0.0))
-        maxre.append(float(np.max(ev.real)))
+    eigs = _eigenvalues(finder, Z, mus, u, altitude_m, k)
+    maxre = np.array([ev.real.max() for ev in eigs])
+    stable = maxre < 0.0
     T = np.array(ts)
     turning = []
     for i in range(1, len(T)):
@@ -204,22 +255,23 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             j = i if abs(T[i, 6]) < abs(T[i - 1, 6]) else i - 1
             turning.append({"index": j, f"{param}_deg": float(rad2deg(mus[j])), "alpha_deg": float(rad2deg(Z[j, 1]))})
     bif = []
-    for i in range(1, len(eigs)):
+    # unstable real eigenvalues and unstable eigenvalues of complex pairs, per point
+    nr = np.array([np.sum((ev.real > 0) & (np.abs(ev.imag) < 1e-9)) for ev in eigs])
+    nc = np.array([np.sum((ev.real > 0) & (np.abs(ev.imag) >= 1e-9)) for ev in eigs])
+    for i in np.flatnonzero((nr[1:] != nr[:-1]) | (nc[1:] != nc[:-1])) + 1:
+        i = int(i)
         a, c = eigs[i - 1], eigs[i]
-        nr = lambda ev: int(np.sum((ev.real > 0) & (np.abs(ev.imag) < 1e-9)))
-        nc = lambda ev: int(np.sum((ev.real > 0) & (np.abs(ev.imag) >= 1e-9)))
-        if nr(a) != nr(c) or nc(a) != nc(c):
-            kind = "Hopf" if nc(a) != nc(c) else "fold/branch"
-            fr = maxre[i - 1] / (maxre[i - 1] - maxre[i]) if maxre[i - 1] != maxre[i] else 0.5
-            fr = min(max(fr, 0.0), 1.0)
-            entry = {"index": i, "type": kind, f"{param}_deg": float(rad2deg(mus[i - 1] + fr * (mus[i] - mus[i - 1]))),
-                     "alpha_deg": float(rad2deg(Z[i - 1, 1] + fr * (Z[i, 1] - Z[i - 1, 1]))),
-                     "stable_after": bool(stable[i])}
-            if kind == "Hopf":
-                im = [abs(e.imag) for e in c if e.real > 0 and abs(e.imag) >= 1e-9] or \
-                     [abs(e.imag) for e in a if e.real > 0 and abs(e.imag) >= 1e-9]
-                entry["frequency_radps"] = float(min(im)) if im else None
-            bif.append(entry)
+        kind = "Hopf" if nc[i - 1] != nc[i] else "fold/branch"
+        fr = maxre[i - 1] / (maxre[i - 1] - maxre[i]) if maxre[i - 1] != maxre[i] else 0.5
+        fr = min(max(fr, 0.0), 1.0)
+        entry = {"index": i, "type": kind, f"{param}_deg": float(rad2deg(mus[i - 1] + fr * (mus[i] - mus[i - 1]))),
+                 "alpha_deg": float(rad2deg(Z[i - 1, 1] + fr * (Z[i, 1] - Z[i - 1, 1]))),
+                 "stable_after": bool(stable[i])}
+        if kind == "Hopf":
+            im = [abs(e.imag) for e in c if e.real > 0 and abs(e.imag) >= 1e-9] or \
+                 [abs(e.imag) for e in a if e.real > 0 and abs(e.imag) >= 1e-9]
+            entry["frequency_radps"] = float(min(im)) if im else None
+        bif.append(entry)
     return Branch(param, mus, Z, Z[:, 3] * b / (2 * Z[:, 0]), np.array(resn), np.array(stable, bool),
                   np.array(maxre), eigs, turning, bif, u, float(altitude_m), stop)
 

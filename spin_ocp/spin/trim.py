@@ -90,14 +90,16 @@ CORRECTOR_STEPS = 3  #: Newton steps of :func:`continuation_corrector` in one ca
 
 
 def continuation_corrector(jac_along, steps=CORRECTOR_STEPS) -> ca.Function:
-    """``spin_corrector(w_pred, t, u, altitude, e, scale) -> (w, res, J, norms)``: Newton steps on
-    the bordered system [res(w); t . (w - w_pred)] = 0 of pseudo-arclength continuation, in one call.
+    """``spin_corrector(w_pred, t, u, altitude, e, scale) -> (w, res, J, norms, t_next)``: Newton
+    steps on the bordered system [res(w); t . (w - w_pred)] = 0 of pseudo-arclength continuation,
+    in one call.
 
     ``w`` = (z, mu) / ``scale`` (7), ``mu`` the control along unit direction ``e`` (4) that
     replaces that control of ``u``; ``t`` the unit tangent (7). From ``w_pred``, ``steps`` Newton
-    steps; returns the last iterate, the residual and the 6x7 Jacobian (scaled w) there and the
+    steps; returns the last iterate, the residual and the 6x7 Jacobian (scaled w) there, the
     bordered residual norm at every iterate (``steps`` + 1), so that the caller can tell where it
-    converged and go on from the last iterate if it did not."""
+    converged and go on from the last iterate if it did not, and the unit tangent there: the null
+    vector of J oriented along ``t`` (the solution of [J; t'] x = (0, ..., 0, 1), normalised)."""
     wp, t, e, sc = ca.MX.sym("w_pred", 7), ca.MX.sym("t", 7), ca.MX.sym("e", 4), ca.MX.sym("scale", 7)
     u, h = ca.MX.sym("u", 4), ca.MX.sym("altitude", 1)
     w, norms = wp, []
@@ -109,8 +111,9 @@ def continuation_corrector(jac_along, steps=CORRECTOR_STEPS) -> ca.Function:
         norms.append(ca.norm_2(G))
         if i < steps:
             w = w - ca.solve(ca.vertcat(J, t.T), G)
-    return ca.Function("spin_corrector", [wp, t, u, h, e, sc], [w, res, J, ca.vertcat(*norms)],
-                       ["w_pred", "t", "u", "altitude", "e", "scale"], ["w", "res", "J", "norms"])
+    x = ca.solve(ca.vertcat(J, t.T), ca.DM([0, 0, 0, 0, 0, 0, 1]))
+    return ca.Function("spin_corrector", [wp, t, u, h, e, sc], [w, res, J, ca.vertcat(*norms), x / ca.norm_2(x)],
+                       ["w_pred", "t", "u", "altitude", "e", "scale"], ["w", "res", "J", "norms", "t_next"])
 
 
 class SpinTrimmer:
@@ -136,7 +139,11 @@ class SpinTrimmer:
         jacobian = ca.Function("spin_residual_jac", [z, u, h], [r, jz, ca.jacobian(r, u)])
         newton_step = ca.Function("spin_residual_newton", [z, u, h], [r, jz])
         e = ca.MX.sym("e", 4)  # a control direction: continuation needs dres/du along one control only
-        jac_along = ca.Function("spin_residual_jac_along", [z, u, h, e], [r, jz, ca.jtimes(r, u, e)])
+        # dres/dz and dres/du @ e in one forward sweep of 7 directions (the z unit vectors and e):
+        # the same derivatives as jacobian(r, z) and jtimes(r, u, e), with one pass through the tables
+        seeds = ca.blockcat([[ca.MX.eye(6), ca.MX(6, 1)], [ca.MX(4, 6), e]])
+        j7 = ca.jtimes(r, ca.vertcat(z, u), seeds)
+        jac_along = ca.Function("spin_residual_jac_along", [z, u, h, e], [r, j7[:, :6], j7[:, 6]])
         corrector = continuation_corrector(jac_along)
         p = ca.vertcat(u, h)
         nlp = {"x": z, "p": p, "f": 0.0 * z[0], "g": r}
