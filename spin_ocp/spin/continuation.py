@@ -14,6 +14,7 @@ eigenvalue crossing zero -> "fold/branch", a complex pair crossing -> "Hopf".
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +23,7 @@ from ..errors import ConvergenceError
 from ..progress import progress as progress_bar
 from ..units import rad2deg
 from .modes import Z_SCALE, ModeFinder, _same
-from .trim import CORRECTOR_STEPS, spin_axis_body
+from .trim import CORRECTOR_STEPS, BufferedFunction, spin_axis_body
 
 PARAM_INDEX = {"de": 0, "dr": 1, "da": 2}
 _SCALE = np.append(Z_SCALE, 1.0)  #: scale of w = (z, mu)
@@ -60,40 +61,6 @@ class Branch:
                                    "thrust_N": float(self.u[3])}, "altitude_m": self.altitude_m, "stop_reason": self.stop_reason}
 
 
-class _Call:
-    """A CasADi Function evaluated on bound numpy buffers (``Function.buffer``): no argument
-    conversion per call. Inputs are dense vectors; ``__call__`` returns the dense outputs
-    (column-major ravel), overwritten by the next call, so copy what is kept."""
-
-    def __init__(self, f):
-        self._buf, self._eval = f.buffer()
-        self.name = f.name()
-        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self._nz = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        self._dense = [np.zeros(f.numel_out(i)) for i in range(f.n_out())]
-        self._where = [np.array(f.sparsity_out(i).find(), int) for i in range(f.n_out())]
-        for i, a in enumerate(self.args):
-            if f.nnz_in(i) != f.numel_in(i):
-                raise ValueError(f"{self.name}: input {i} is not dense")
-            self._buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self._nz):
-            self._buf.set_res(i, memoryview(r))
-
-    def __call__(self, *args):
-        """Set the first ``len(args)`` inputs (the others keep their values), evaluate."""
-        for a, v in zip(self.args, args):
-            a[:] = v
-        self._eval()
-        if self._buf.ret() != 0:
-            raise ConvergenceError(f"{self.name}: evaluation failed (return code {self._buf.ret()})")
-        for d, r, i in zip(self._dense, self._nz, self._where):
-            if r.size == d.size:
-                d[:] = r
-            else:
-                d[i] = r
-        return self._dense
-
-
 def _eval(finder, ws, u, h, k):
     """(res(w), 6x7 Jacobian in scaled w) at scaled w = ``ws`` (``SpinTrimmer.jacobian_along``)."""
     w = ws * _SCALE
@@ -105,14 +72,19 @@ def _eval(finder, ws, u, h, k):
 
 
 def _compiled_newton(corrector, wp, t):
-    """:func:`~spin_ocp.spin.trim.continuation_corrector` (a :class:`_Call` with u, altitude, e and
+    """:func:`~spin_ocp.spin.trim.continuation_corrector` (a :class:`~spin_ocp.spin.trim.BufferedFunction` with u, altitude, e and
     scale bound) from ``wp``: (w, res, J, tangent, iteration) where ``iteration`` is the first
     Newton iterate whose bordered residual is below 1e-12, or None (then w is the last iterate
     and the caller goes on with single steps)."""
     w, F, J, norms, t_next = corrector(wp, t)
     below = np.flatnonzero(norms < 1e-12)
     return (w.copy(), F.copy(), J.reshape(7, 6).T.copy(), t_next.copy(),
-            int(below[0]) if below.size and np.all(np.isfinite(w)) else None)
+            int(below[0]) if below.size and np.isfinite(w).all() else None)
+
+
+def _norm(x):
+    """Euclidean norm of a vector (as ``numpy.linalg.norm``, without its overhead)."""
+    return math.sqrt(x @ x)
 
 
 def _tangent(J, prev=None):
@@ -129,13 +101,14 @@ def _eigenvalues(finder, Z, mus, u, h, k):
     real part, then increasing imaginary part."""
     k_b = np.array(spin_axis_body(Z[:, 4], Z[:, 5], np)).T
     Y = np.hstack([Z[:, :3], Z[:, 3:4] * k_b, Z[:, 4:]])
-    f8 = _Call(finder.f8)
-    f8(Y[0], u, h)
+    f8 = BufferedFunction(finder.f8)
+    f8.set(Y[0], u, h)
     A = np.empty((len(Y), 8, 8))
     for i, (y, mu) in enumerate(zip(Y, mus)):
         f8.args[1][k] = mu
         A[i] = f8(y)[1].reshape(8, 8).T
-    return [ev[np.lexsort((ev.imag, -ev.real))] for ev in np.linalg.eigvals(A)]
+    ev = np.linalg.eigvals(A)
+    return np.take_along_axis(ev, np.lexsort((ev.imag, -ev.real), axis=-1), axis=-1)
 
 
 def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, max_step=0.05,
@@ -172,8 +145,8 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
     if t[6] * direction < 0:
         t = -t
     pts, ts, resn = [w.copy()], [t.copy()], [res]  # resn: scaled residual norm at each point
-    corrector = _Call(finder.trimmer.corrector)
-    corrector(np.zeros(7), np.zeros(7), u, altitude_m, _UNIT[k], _SCALE)  # binds u, altitude, e, scale
+    corrector = BufferedFunction(finder.trimmer.corrector)
+    corrector.set(w, t, u, altitude_m, _UNIT[k], _SCALE)  # binds u, altitude, e, scale
     h = step
     stop = f"reached max_points = {max_points}"
     while len(pts) < max_points:
@@ -181,7 +154,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
         wn, F, J, t_next, it = _compiled_newton(corrector, wp, ts[-1])
         ok = it is not None
         t_next = t_next if ok else None  # the tangent at wn, unless the steps below move wn
-        first = CORRECTOR_STEPS if np.all(np.isfinite(wn)) else 0
+        first = CORRECTOR_STEPS if ok or np.isfinite(wn).all() else 0
         wn = wn if first else wp.copy()
         for it in ([] if ok else range(first, 12)):  # on from the last iterate, one step per call
             F, J = _eval(finder, wn, u, altitude_m, k)  # at wn: reused below when wn is accepted
@@ -197,26 +170,26 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
         if not ok:
             F, J = _eval(finder, wn, u, altitude_m, k)
             ok = np.linalg.norm(F) < 1e-10
-        if not ok or np.linalg.norm(wn - pts[-1]) > 3 * h:
+        if not ok or _norm(wn - pts[-1]) > 3 * h:
             h /= 2
             if h < min_step:
                 stop = "corrector failed at the minimum step (singular point or steep turn)"
                 break
             continue
         zf = wn[:6] * _SCALE[:6]
-        if np.any(zf < lo) or np.any(zf > hi):
+        if (zf < lo).any() or (zf > hi).any():
             stop = "left the physical box (V, alpha, beta, Omega, theta, phi)"
             break
         # the tangent at wn: from the compiled corrector, or from J, the Jacobian at wn (the last evaluation)
         t = t_next if t_next is not None else _tangent(J, ts[-1])
         # stop at mu_end or at the control range: place the last point on it (corrector at fixed mu)
-        target = None
+        target, mu_new, mu_old = None, float(wn[6]), float(pts[-1][6])
         for cand, why in ((mu_end, "reached the end value"), (mu_lo, "reached the control range"),
                           (mu_hi, "reached the control range")):
-            if (wn[6] - cand) * (pts[-1][6] - cand) < 0 or (wn[6] == cand != pts[-1][6]):
+            if (mu_new - cand) * (mu_old - cand) < 0 or (mu_new == cand != mu_old):
                 target, stop = cand, why
                 break
-        if target is None and not (mu_lo - 1e-12 <= wn[6] <= mu_hi + 1e-12):
+        if target is None and not (mu_lo - 1e-12 <= mu_new <= mu_hi + 1e-12):
             stop = "reached the control range"
             break
         if target is not None:
@@ -238,15 +211,16 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             continue
         pts.append(wn)
         ts.append(t)
-        resn.append(float(np.linalg.norm(F)))
+        resn.append(_norm(F))
         if progress:
             progress(len(pts), wn[6], zf[1])
         h = min(h * (1.5 if it <= 3 else 1.0), max_step)
     W = np.array(pts) * _SCALE
     mus, Z = W[:, 6], W[:, :6]
     b = model.aircraft.geometry.b_m
-    eigs = _eigenvalues(finder, Z, mus, u, altitude_m, k)
-    maxre = np.array([ev.real.max() for ev in eigs])
+    E = _eigenvalues(finder, Z, mus, u, altitude_m, k)  # (n, 8)
+    eigs = list(E)
+    maxre = E.real.max(axis=1)
     stable = maxre < 0.0
     T = np.array(ts)
     turning = []
@@ -256,8 +230,8 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             turning.append({"index": j, f"{param}_deg": float(rad2deg(mus[j])), "alpha_deg": float(rad2deg(Z[j, 1]))})
     bif = []
     # unstable real eigenvalues and unstable eigenvalues of complex pairs, per point
-    nr = np.array([np.sum((ev.real > 0) & (np.abs(ev.imag) < 1e-9)) for ev in eigs])
-    nc = np.array([np.sum((ev.real > 0) & (np.abs(ev.imag) >= 1e-9)) for ev in eigs])
+    nr = np.sum((E.real > 0) & (np.abs(E.imag) < 1e-9), axis=1)
+    nc = np.sum((E.real > 0) & (np.abs(E.imag) >= 1e-9), axis=1)
     for i in np.flatnonzero((nr[1:] != nr[:-1]) | (nc[1:] != nc[:-1])) + 1:
         i = int(i)
         a, c = eigs[i - 1], eigs[i]

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..errors import TrimError
+from ..errors import SpinOcpError, TrimError
 from ..frames import gravity_direction_body, quaternion_from_euler
 from ..units import DEG, G0, rad2deg
 
@@ -116,6 +116,48 @@ def continuation_corrector(jac_along, steps=CORRECTOR_STEPS) -> ca.Function:
                        ["w_pred", "t", "u", "altitude", "e", "scale"], ["w", "res", "J", "norms", "t_next"])
 
 
+class BufferedFunction:
+    """A CasADi Function evaluated on bound numpy buffers (``Function.buffer``), without the
+    argument conversion of an ordinary call (tens of microseconds: more than a compiled
+    residual costs). Inputs must be dense. ``args`` are the bound input arrays;
+    ``f(*values)`` sets the first ``len(values)`` inputs (the others keep their values),
+    evaluates and returns the outputs as dense column-major vectors that the next call
+    overwrites (copy what is kept). One per thread: the buffers are its memory."""
+
+    def __init__(self, f):
+        self._buf, self._eval = f.buffer()
+        self.name = f.name()
+        self.args, self._out = [], []
+        for i in range(f.n_in()):
+            sp = f.sparsity_in(i)
+            if not sp.is_dense():
+                raise SpinOcpError(f"{self.name}: input {i} is not dense")
+            self.args.append(np.zeros(sp.nnz()))
+            self._buf.set_arg(i, memoryview(self.args[-1]))
+        for i in range(f.n_out()):
+            sp = f.sparsity_out(i)
+            nz = np.zeros(sp.nnz())
+            self._buf.set_res(i, memoryview(nz))
+            # dense output: returned as it is; sparse: scattered into a dense vector
+            self._out.append((nz, None, None) if sp.is_dense() else (nz, np.zeros(sp.numel()), np.array(sp.find())))
+        self.dense = [d if d is not None else nz for nz, d, _ in self._out]
+
+    def set(self, *values):
+        """Set the first ``len(values)`` inputs without evaluating."""
+        for a, v in zip(self.args, values):
+            a[:] = v
+
+    def __call__(self, *values):
+        self.set(*values)
+        self._eval()
+        if self._buf.ret() != 0:
+            raise SpinOcpError(f"{self.name}: evaluation failed (return code {self._buf.ret()})")
+        for nz, d, where in self._out:
+            if d is not None:
+                d[where] = nz
+        return self.dense
+
+
 class SpinTrimmer:
     """CasADi objects of the spin trim of one model (built once, reused over many solves).
 
@@ -183,20 +225,26 @@ class SpinTrimmer:
         Stops when the scaled residual is <= 1e-12, after ``max_steps`` accepted steps, or at the
         first step that does not decrease the residual (that step is rejected and not counted).
         """
+        step = BufferedFunction(self._newton_step)
+
+        def at(z):  # residual and Jacobian (copies: the buffers are reused)
+            r, J = step(z)
+            return r.copy(), J.reshape(6, 6).T.copy()
+
         z = np.array(z, float)
-        u, h = ca.DM(np.asarray(u, float)), ca.DM(float(np.asarray(h, float).ravel()[0]))
-        r, J = (np.asarray(a, float) for a in self._newton_step(z, u, h))
-        r, n = r.ravel(), 0
+        step.set(z, np.asarray(u, float), float(np.asarray(h, float).ravel()[0]))  # binds u, h
+        r, J = at(z)
+        n = 0
         while n < max_steps and np.linalg.norm(r) > _POLISH_TOL:
             try:
                 dz = np.linalg.solve(J, -r)
             except np.linalg.LinAlgError:
                 break
             z_new = z + dz
-            r_new, J_new = (np.asarray(a, float) for a in self._newton_step(z_new, u, h))
+            r_new, J_new = at(z_new)
             if np.linalg.norm(r_new) >= np.linalg.norm(r):
                 break  # rejected: not an iteration
-            z, r, J = z_new, r_new.ravel(), J_new
+            z, r, J = z_new, r_new, J_new
             n += 1
         return z, float(np.linalg.norm(r)), n
 
