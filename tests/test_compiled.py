@@ -258,7 +258,8 @@ def test_compiled_recovery_equals_vm(cache, quick_flags, aircraft):
 @pytest.mark.slow
 def test_compiled_spin_trim_and_its_newton_functions_equal_vm(cache, quick_flags, model):
     """The spin trim's solver, residual, Jacobians and the mode finder's stability Jacobian (one
-    library) give the VM's spin mode, values and eigenvalues."""
+    library) give the VM's spin mode, values and eigenvalues, and the same continuation branch
+    (points, eigenvalues, stability, turning points, bifurcations)."""
     from spin_ocp.spin.modes import ModeFinder
     from spin_ocp.spin.trim import spin_mode_from_z
     from spin_ocp.units import DEG
@@ -283,6 +284,16 @@ def test_compiled_spin_trim_and_its_newton_functions_equal_vm(cache, quick_flags
     mv = fvm.stability(spin_mode_from_z(model, zv, u, 3048.0))
     mc = fc.stability(spin_mode_from_z(model, zv, u, 3048.0))
     assert np.allclose(mc.eigenvalues, mv.eigenvalues, rtol=1e-10, atol=1e-12) and mc.stable == mv.stable
+    # continuation on the compiled corrector and stability Jacobian, and on the VM: the same branch
+    from spin_ocp.spin.continuation import continue_spin
+
+    bv, bc = (continue_spin(model, u, 3048.0, zv, "dr", 0.0, finder=f) for f in (fvm, fc))
+    assert len(bc.mu) == len(bv.mu) > 10 and bc.stop_reason == bv.stop_reason
+    assert np.allclose(bc.z, bv.z, rtol=1e-10, atol=1e-12) and np.allclose(bc.mu, bv.mu, rtol=0, atol=1e-12)
+    assert np.allclose(np.array(bc.eigenvalues), np.array(bv.eigenvalues), rtol=1e-10, atol=1e-10)
+    assert np.array_equal(bc.stable, bv.stable) and bv.turning_points and bv.bifurcations
+    assert [t["index"] for t in bc.turning_points] == [t["index"] for t in bv.turning_points]
+    assert [(b["index"], b["type"]) for b in bc.bifurcations] == [(b["index"], b["type"]) for b in bv.bifurcations]
 
 
 @needs_cc

@@ -161,24 +161,77 @@ def test_atlas_batch_reusing_one_model_equals_cells_built_alone():
 
 
 def test_one_call_corrector_equals_newton_steps_on_the_bordered_system(finder, flat_branch):
-    """The corrector Function's iterates are plain Newton steps on [res; t.(w - w_pred)] = 0:
-    the same point as the steps taken one by one from Python, quadratic decrease of the norms."""
+    """The corrector Function's iterates are plain Newton steps on [res; t.(w - w_pred)] = 0,
+    skipped once the bordered residual is below CORRECTOR_TOL: the same point as the steps taken
+    one by one from Python, quadratic decrease of the norms; its tangent is the SVD null vector."""
     from spin_ocp.spin.continuation import _SCALE, _UNIT, _eval, _tangent
+    from spin_ocp.spin.trim import CORRECTOR_TOL
 
     br, k = flat_branch, 1
-    i = len(br.mu) // 3
-    w0 = np.append(br.z[i], br.mu[i]) / _SCALE
-    t = _tangent(_eval(finder, w0, U, ALT, k)[1])
-    wp = w0 + 0.03 * t
-    w, res, J, norms, t_next = (np.asarray(a, float) for a in finder.trimmer.corrector(wp, t, U, ALT, _UNIT[k], _SCALE))
-    norms = norms.ravel()
-    assert norms[0] > 1e-6 and norms[-1] < 1e-12 and norms[1] < norms[0] ** 1.5
-    wn = wp.copy()
-    for _ in range(len(norms) - 1):
-        F, Jp = _eval(finder, wn, U, ALT, k)
-        wn = wn - np.linalg.solve(np.vstack([Jp, t]), np.append(F, t @ (wn - wp)))
-    F, Jp = _eval(finder, wn, U, ALT, k)
-    assert np.allclose(w.ravel(), wn, rtol=0, atol=1e-12)
-    assert np.allclose(res.ravel(), F, atol=1e-13) and np.allclose(J, Jp, rtol=1e-10, atol=1e-12)
-    # the returned tangent is the SVD null vector of J at the point, oriented along t
-    assert np.allclose(t_next.ravel(), _tangent(Jp, t), rtol=0, atol=1e-12)
+    for i, h in ((len(br.mu) // 3, 0.03), (len(br.mu) // 2, 0.002)):
+        w0 = np.append(br.z[i], br.mu[i]) / _SCALE
+        t = _tangent(_eval(finder, w0, U, ALT, k)[1])
+        wp = w0 + h * t
+        w, res, J, norms, t_next = (np.asarray(a, float)
+                                    for a in finder.trimmer.corrector(wp, t, U, ALT, _UNIT[k], _SCALE))
+        norms = norms.ravel()
+        assert norms[0] > 1e-8 and norms[-1] < CORRECTOR_TOL and norms[1] < norms[0] ** 1.5
+        wn, steps, python_norms = wp.copy(), 0, []
+        for _ in range(len(norms)):
+            F, Jp = _eval(finder, wn, U, ALT, k)
+            G = np.append(F, t @ (wn - wp))
+            python_norms.append(np.linalg.norm(G))
+            if python_norms[-1] < CORRECTOR_TOL or steps == len(norms) - 1:
+                break
+            wn = wn - np.linalg.solve(np.vstack([Jp, t]), G)
+            steps += 1
+        # the norms after convergence repeat the converged one (the skipped steps)
+        python_norms += [python_norms[-1]] * (len(norms) - len(python_norms))
+        assert np.allclose(norms, python_norms, rtol=1e-6, atol=1e-14)
+        assert steps < len(norms) - 1 and norms[-1] == norms[-2]  # converged early: the last step skipped
+        assert np.allclose(w.ravel(), wn, rtol=0, atol=1e-12)
+        assert np.allclose(res.ravel(), F, atol=1e-13) and np.allclose(J, Jp, rtol=1e-10, atol=1e-12)
+        assert np.allclose(t_next.ravel(), _tangent(Jp, t), rtol=0, atol=1e-12)
+
+
+def test_branch_equals_a_plain_python_continuation(finder, flat_branch):
+    """The same branch from a plain continuation in numpy with one Function call per Newton step:
+    the SVD null vector as tangent, the same step-size rule (x1.5 after a point that converged
+    within three steps, up to 0.05; halved when the corrector fails or jumps more than 3 steps),
+    Newton on the bordered system until its residual is below CORRECTOR_TOL, and
+    ModeFinder.eigenvalues: the same points, eigenvalues, stability and turning points as
+    continue_spin's one-call corrector (its tangent, its skipped steps, its buffered calls)."""
+    from spin_ocp.spin.continuation import _SCALE, _eval, _tangent
+    from spin_ocp.spin.trim import CORRECTOR_TOL
+
+    br, k = flat_branch, 1
+    W = np.column_stack([br.z, br.mu]) / _SCALE
+    t = _tangent(_eval(finder, W[0], U, ALT, k)[1])
+    pts, dmu, h = [W[0]], [], 0.02
+    t = t if t[6] > 0 else -t  # towards dr = 0
+    dmu.append(t[6])
+    while len(pts) < len(W) - 1:  # the last point is placed on the end value at fixed dr
+        wp = pts[-1] + h * t
+        wn, ok = wp.copy(), False
+        for it in range(12):
+            F, J = _eval(finder, wn, U, ALT, k)
+            G = np.append(F, t @ (wn - wp))
+            if np.linalg.norm(G) < CORRECTOR_TOL:
+                ok = True
+                break
+            wn = wn - np.linalg.solve(np.vstack([J, t]), G)
+        if not ok or np.linalg.norm(wn - pts[-1]) > 3 * h:
+            h /= 2
+            continue
+        t = _tangent(J, t)
+        pts.append(wn)
+        dmu.append(t[6])
+        h = min(h * (1.5 if it <= 3 else 1.0), 0.05)
+    assert np.allclose(np.array(pts), W[:-1], rtol=0, atol=1e-10)
+    turning = [i if abs(dmu[i]) < abs(dmu[i - 1]) else i - 1 for i in range(1, len(dmu)) if dmu[i - 1] * dmu[i] < 0]
+    assert turning and turning == [tp["index"] for tp in br.turning_points if tp["index"] < len(dmu) - 1]
+    for i in range(len(W)):
+        u = U.copy()
+        u[1] = br.mu[i]
+        ev = finder.eigenvalues(br.z[i], u, ALT)
+        assert np.allclose(ev, br.eigenvalues[i], rtol=0, atol=1e-10) and br.stable[i] == (ev.real.max() < 0)

@@ -7,9 +7,16 @@ CasADi, oriented continuously); corrector: Newton on the bordered system
 [F(w); t . (w - w_pred)] = 0. The branch passes turning points (folds in mu) because the arc
 length, not mu, parameterises it; a fold shows as a sign change of dmu/ds.
 
-Stability at each point from the eigenvalues of the full 8-state dynamics (``modes``). Where
-the number of eigenvalues with positive real part changes, a bifurcation is marked: a real
-eigenvalue crossing zero -> "fold/branch", a complex pair crossing -> "Hopf".
+A point costs one call of the corrector Function (:func:`~spin_ocp.spin.trim.continuation_corrector`,
+compiled with the trim's library when the mode finder is): up to three Newton steps, the
+residual, Jacobian and tangent at the corrected point; only when it has not converged do single
+steps follow from Python. The compiled functions are called on bound numpy buffers
+(:class:`~spin_ocp.spin.trim.BufferedFunction`), not through CasADi's argument conversion.
+
+Stability at each point from the eigenvalues of the full 8-state dynamics (``modes``: the
+Jacobian of ``f8``, one call per point once the branch is done, eigenvalues in one batched
+numpy call). Where the number of eigenvalues with positive real part changes, a bifurcation is
+marked: a real eigenvalue crossing zero -> "fold/branch", a complex pair crossing -> "Hopf".
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from ..errors import ConvergenceError
 from ..progress import progress as progress_bar
 from ..units import rad2deg
 from .modes import Z_SCALE, ModeFinder, _same
-from .trim import CORRECTOR_STEPS, BufferedFunction, spin_axis_body
+from .trim import CORRECTOR_STEPS, CORRECTOR_TOL, BufferedFunction, spin_axis_body
 
 PARAM_INDEX = {"de": 0, "dr": 1, "da": 2}
 _SCALE = np.append(Z_SCALE, 1.0)  #: scale of w = (z, mu)
@@ -77,7 +84,7 @@ def _compiled_newton(corrector, wp, t):
     Newton iterate whose bordered residual is below 1e-12, or None (then w is the last iterate
     and the caller goes on with single steps)."""
     w, F, J, norms, t_next = corrector(wp, t)
-    below = np.flatnonzero(norms < 1e-12)
+    below = np.flatnonzero(norms < CORRECTOR_TOL)
     return (w.copy(), F.copy(), J.reshape(7, 6).T.copy(), t_next.copy(),
             int(below[0]) if below.size and np.isfinite(w).all() else None)
 
@@ -159,7 +166,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
         for it in ([] if ok else range(first, 12)):  # on from the last iterate, one step per call
             F, J = _eval(finder, wn, u, altitude_m, k)  # at wn: reused below when wn is accepted
             G = np.append(F, ts[-1] @ (wn - wp))
-            if np.linalg.norm(G) < 1e-12:
+            if _norm(G) < CORRECTOR_TOL:
                 ok = True
                 break
             A = np.vstack([J, ts[-1]])

@@ -87,6 +87,7 @@ def spin_residual_function(model) -> ca.Function:
 
 
 CORRECTOR_STEPS = 3  #: Newton steps of :func:`continuation_corrector` in one call
+CORRECTOR_TOL = 1e-12  #: bordered residual norm at which the corrector's iterate has converged
 
 
 def continuation_corrector(jac_along, steps=CORRECTOR_STEPS) -> ca.Function:
@@ -95,22 +96,37 @@ def continuation_corrector(jac_along, steps=CORRECTOR_STEPS) -> ca.Function:
     in one call.
 
     ``w`` = (z, mu) / ``scale`` (7), ``mu`` the control along unit direction ``e`` (4) that
-    replaces that control of ``u``; ``t`` the unit tangent (7). From ``w_pred``, ``steps`` Newton
-    steps; returns the last iterate, the residual and the 6x7 Jacobian (scaled w) there, the
-    bordered residual norm at every iterate (``steps`` + 1), so that the caller can tell where it
-    converged and go on from the last iterate if it did not, and the unit tangent there: the null
-    vector of J oriented along ``t`` (the solution of [J; t'] x = (0, ..., 0, 1), normalised)."""
+    replaces that control of ``u``; ``t`` the unit tangent (7). From ``w_pred``, up to ``steps``
+    Newton steps: a step from an iterate whose bordered residual norm is already below
+    ``CORRECTOR_TOL`` is skipped (a CasADi switch: that iterate is kept and its norm repeated, and
+    no Jacobian is evaluated for it). Returns the last iterate, the residual and the 6x7 Jacobian
+    (scaled w) there, the bordered residual norm at every iterate (``steps`` + 1), so that the
+    caller can tell where it converged and go on from the last iterate if it did not, and the unit
+    tangent there: the null vector of J oriented along ``t`` (the solution of
+    [J; t'] x = (0, ..., 0, 1), normalised)."""
     wp, t, e, sc = ca.MX.sym("w_pred", 7), ca.MX.sym("t", 7), ca.MX.sym("e", 4), ca.MX.sym("scale", 7)
     u, h = ca.MX.sym("u", 4), ca.MX.sym("altitude", 1)
-    w, norms = wp, []
-    for i in range(steps + 1):
+
+    def at(w):  # residual, Jacobian (scaled w) and bordered residual norm at w
         wphys = w * sc
         res, jz, jmu = jac_along(wphys[:6], u + e * (wphys[6] - ca.dot(e, u)), h, e)
         J = ca.horzcat(ca.mtimes(jz, ca.diag(sc[:6])), jmu * sc[6])
         G = ca.vertcat(res, ca.dot(t, w - wp))
-        norms.append(ca.norm_2(G))
-        if i < steps:
-            w = w - ca.solve(ca.vertcat(J, t.T), G)
+        return res, J, G, ca.norm_2(G)
+
+    w, res, J, G = ca.MX.sym("w", 7), ca.MX.sym("res", 6), ca.MX.sym("J", 6, 7), ca.MX.sym("G", 7)
+    ins = [w, res, J, G, wp, t, u, h, e, sc]
+    w_new = w - ca.solve(ca.vertcat(J, t.T), G)
+    step = ca.Function("spin_corrector_step", ins, [w_new, *at(w_new)])
+    keep = ca.Function("spin_corrector_keep", ins, [w, res, J, G, ca.norm_2(G)])
+    maybe_step = ca.Function.if_else("spin_corrector_maybe_step", keep, step)
+    w = wp
+    res, J, G, norm = at(w)
+    norms = [norm]
+    for i in range(steps):
+        args = [w, res, J, G, wp, t, u, h, e, sc]
+        w, res, J, G, norm = step(*args) if i == 0 else maybe_step(norm < CORRECTOR_TOL, *args)
+        norms.append(norm)
     x = ca.solve(ca.vertcat(J, t.T), ca.DM([0, 0, 0, 0, 0, 0, 1]))
     return ca.Function("spin_corrector", [wp, t, u, h, e, sc], [w, res, J, ca.vertcat(*norms), x / ca.norm_2(x)],
                        ["w_pred", "t", "u", "altitude", "e", "scale"], ["w", "res", "J", "norms", "t_next"])
