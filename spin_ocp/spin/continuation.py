@@ -79,10 +79,11 @@ def _eval(finder, ws, u, h, k):
 
 
 def _compiled_newton(corrector, wp, t):
-    """:func:`~spin_ocp.spin.trim.continuation_corrector` (a :class:`~spin_ocp.spin.trim.BufferedFunction` with u, altitude, e and
-    scale bound) from ``wp``: (w, res, J, tangent, iteration) where ``iteration`` is the first
-    Newton iterate whose bordered residual is below 1e-12, or None (then w is the last iterate
-    and the caller goes on with single steps)."""
+    """:func:`~spin_ocp.spin.trim.continuation_corrector` from ``wp`` (``corrector``: a
+    :class:`~spin_ocp.spin.trim.BufferedFunction` with u, altitude, e and scale bound):
+    (w, res, J, tangent, iteration) where ``iteration`` is the first Newton iterate whose bordered
+    residual is below ``CORRECTOR_TOL``, or None (then w is the last iterate and the caller goes
+    on with single steps)."""
     w, F, J, norms, t_next = corrector(wp, t)
     below = np.flatnonzero(norms < CORRECTOR_TOL)
     return (w.copy(), F.copy(), J.reshape(7, 6).T.copy(), t_next.copy(),
