@@ -73,9 +73,8 @@ def _eval(finder, ws, u, h, k):
     w = ws * _SCALE
     uu = u.copy()
     uu[k] = w[6]
-    F, Jz, Jmu = (np.asarray(a, float) for a in finder.trimmer.jacobian_along(w[:6], uu, h, _UNIT[k]))
-    J = np.hstack([Jz * _SCALE[:6], Jmu])
-    return F.ravel(), J
+    F, Jz, Jmu = BufferedFunction(finder.trimmer.jacobian_along)(w[:6], uu, h, _UNIT[k])
+    return F.copy(), np.column_stack([Jz.reshape(6, 6).T * _SCALE[:6], Jmu])
 
 
 def _compiled_newton(corrector, wp, t):
