@@ -37,6 +37,11 @@ def results(aircraft, model, engine):
     return spin_sensitivities(aircraft, U, H, engine=engine, modes=modes)[0]
 
 
+def _flat(results):
+    """The flat spin's sensitivities: the mode with the largest alpha."""
+    return max(results, key=lambda s: s.mode.alpha)
+
+
 def test_casadi_bspline_coefficient_derivative_is_zero():
     """Why the parametric model contracts basis vectors itself: CasADi 3.8.2's bspline with MX
     coefficients returns a zero derivative in them (if this fails, upstream fixed it)."""
@@ -93,7 +98,7 @@ def test_node_map_is_the_interpolants_map(aircraft, engine):
 
 def test_coefficient_derivatives_are_exact(engine, results):
     """d(residual)/dp by reverse mode equals a central difference in p (the residual is linear in p)."""
-    s = results[1]
+    s = _flat(results)
     rng = np.random.default_rng(2)
     W = rng.standard_normal((6, 6))
     g = np.asarray(engine.ps.residual_vjp(s.z, s.mode.u, H, engine.p_nominal, ca.DM(W)))
@@ -132,7 +137,7 @@ def test_sensitivity_through_ordinary_model_rebuilt(aircraft, engine, results):
     from spin_ocp.spin.trim import spin_trim
     from spin_ocp.uncertainty.sensitivity import top_nodes
 
-    s = results[1]  # the flat spin
+    s = _flat(results)
     top = top_nodes(s, engine.tables, "alpha", 1)[0]
     assert top["table"] == "base"
     idx, step = tuple(top["index"]), 1e-5

@@ -187,6 +187,19 @@ def test_multistart_success_fraction(model, finder, search):
     assert frac >= 0.8
 
 
+def test_steep_and_flat_modes_found_independently_of_the_start_grid(model, finder, search):
+    """The default starts find the post-stall steep modes as well as the flat spin, and a start grid
+    shifted by half its spacing finds the same modes (the starts resolve the narrow basins)."""
+    modes, _ = search
+    steep = [m for m in modes if math.degrees(m.alpha) < 30]
+    assert steep and flat(modes).alpha > math.radians(40)
+    shifted = np.r_[np.arange(15.5, 30.0, 1.0), np.arange(32.5, 85.0, 5.0)]
+    other = find_spin_modes(model, U, ALT, alpha_grid_deg=shifted, finder=finder)
+    assert len(other) == len(modes)
+    for m in modes:
+        assert min(np.max(np.abs(o.z - m.z)) for o in other) < 1e-6
+
+
 def test_stable_mode_returns_to_trim_in_simulation(aircraft):
     """A stable mode, perturbed by 0.5 deg in alpha, stays near and returns toward its trim in 30 s.
 

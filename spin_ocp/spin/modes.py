@@ -1,7 +1,8 @@
 """Every steady spin mode of a control setting, and its stability.
 
 Search: multi-start of the full trim (``trim.SpinTrimmer``) from every phase-1 intersection and
-from a grid of guesses over alpha (15-85 deg by default) with the sign of Omega given by the
+from a grid of guesses over alpha (``START_ALPHA_DEG``: every degree from 15 to 30 deg, every 5 deg
+to 85 deg) with the sign of Omega given by the
 rudder's pro-spin direction (``trim.pro_spin_sign``: -sign(dr); +1 at dr = 0), optionally also the opposite sign.
 Converged points (scaled residual <= 1e-9, inside the physical box) are deduplicated.
 
@@ -37,6 +38,11 @@ from .trim import (
 DEFAULT_ALTITUDE_M = ft2m(10000.0)  #: 10 000 ft, the report's spin altitude
 
 REDUCED_STATES = ("V", "alpha", "beta", "p", "q", "r", "theta", "phi")
+#: deg: alpha of the multi-start guesses. Every degree from 15 to 30 deg: the steep post-stall modes
+#: there lie close together and each is reached only from starts within about a degree of it (at
+#: de = dr = -25 deg the 17.1 and 17.6 deg modes of the synthetic tables); every 5 deg above, where
+#: the flat modes' basins are wide
+START_ALPHA_DEG = tuple(range(15, 30)) + tuple(range(30, 86, 5))
 
 
 def reduced_dynamics(model) -> ca.Function:
@@ -150,7 +156,7 @@ def find_spin_modes(model, u, altitude_m, alpha_grid_deg=None, both_signs=False,
     u, _ = check.controls(model.aircraft, u, allow_outside_travel=allow_outside_travel)
     altitude_m = check.altitude("altitude_m", altitude_m)
     finder = finder or ModeFinder(model)
-    alpha_grid = deg2rad(np.asarray(np.arange(15.0, 85.1, 5.0) if alpha_grid_deg is None else alpha_grid_deg, float))
+    alpha_grid = deg2rad(np.asarray(START_ALPHA_DEG if alpha_grid_deg is None else alpha_grid_deg, float))
     pro = pro_spin_sign(u[1])
     signs = (pro, -pro) if both_signs else (pro,)
     consts = SpinConstants.of(model.aircraft, altitude_m)
