@@ -92,6 +92,25 @@ def test_search_records_every_evaluation_and_is_reproducible(tmp_path):
     assert reps[0] == reps[1]  # same seed, same evaluations
 
 
+def test_powell_refines_from_the_start_within_bounds_and_budget(tmp_path):
+    start = search.params_from_values({"cn_dip_amp": -0.45, "rudder_tau": 0.52})
+    calls = []
+    rep = calibrate(tmp_path / "o", bounds=SMALL, budget=60, method="powell", start=start,
+                    evaluate_fn=_fake_evaluate(calls), show_progress=False)
+    assert len(calls) <= 60 and rep["search"]["evaluations"] == len(calls)
+    assert (calls[0].cn_dip_amp, calls[0].rudder_tau) == pytest.approx((-0.45, 0.52))  # starts at the start
+    for p in calls:
+        assert SMALL["cn_dip_amp"][0] <= p.cn_dip_amp <= SMALL["cn_dip_amp"][1]
+        assert SMALL["rudder_tau"][0] <= p.rudder_tau <= SMALL["rudder_tau"][1]
+    first = calls[0].cn_dip_amp + 0.2, calls[0].rudder_tau - 0.6
+    assert rep["objective"] < 0.01 * (first[0] ** 2 + first[1] ** 2)  # walked down the bowl
+    assert rep["parameters"] == pytest.approx({"cn_dip_amp": -0.2, "rudder_tau": 0.6}, abs=0.02)
+    assert "Powell" in rep["search"]["method"]
+    with pytest.raises(CalibrationError, match="simplex"):
+        calibrate(tmp_path / "p", bounds=SMALL, budget=3, method="simplex", evaluate_fn=_fake_evaluate([]),
+                  show_progress=False)
+
+
 def test_interrupted_calibration_leaves_tables_untouched(tmp_path):
     folder = tmp_path / "wamira_like"
     shutil.copytree(SHIPPED, folder)

@@ -160,6 +160,25 @@ def test_infeasible_rate_limit_is_reported(aircraft, model):
     assert info.value.violations
 
 
+def test_report_recovery_seeds_the_guess_when_the_standard_one_fails(aircraft, model, monkeypatch):
+    """Without the standard recovery (here: made to fail) the report's recovery is the initial guess,
+    and the optimum still beats it."""
+    from spin_ocp.recovery import RecoveryProblem, baselines, solve_recovery
+
+    def unavailable(*args, **kwargs):
+        raise SpinOcpError("standard recovery made unavailable by the test")
+
+    monkeypatch.setattr(baselines, "standard_recovery", unavailable)
+    said = []
+    pr = RecoveryProblem(aircraft).with_options(N=20)
+    res = solve_recovery(pr, model=model, progress=said.append)
+    assert "initial guess: the report's recovery" in said
+    assert set(res.baselines) == {"report"}
+    assert res.ipopt_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert res.altitude_lost_m < res.baselines["report"].altitude_lost_m
+    assert abs(res.x[-1, 3:6]).max() <= pr.terminal.rate_tol + 1e-6
+
+
 @pytest.mark.slow
 def test_converges_for_three_more_spins(aircraft, model):
     """6 000 ft, 14 000 ft and a spin with aileron (da = +10 deg), N = 20 for CI time."""

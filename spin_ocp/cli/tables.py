@@ -25,6 +25,9 @@ def add_parser(subparsers):
     c.add_argument("--budget", type=int, default=300, help="number of evaluations (default 300)")
     c.add_argument("--seed", type=int, default=1, help="random seed of the search (default 1)")
     c.add_argument("--popsize", type=int, default=2, help="population per parameter (default 2)")
+    c.add_argument("--method", choices=("de", "powell"), default="de",
+                   help="'de': differential evolution, global (default); 'powell': bounded Powell, a local "
+                        "refinement from --start")
     c.add_argument("--param", action="append", default=[], metavar="NAME=LO:HI",
                    help="search this parameter in [LO, HI] (repeatable; replaces the default space; "
                         "angles as NAME_deg in degrees); the search starts from the aircraft's "
@@ -76,7 +79,7 @@ def cmd_calibrate(args):
     start = params_from_values(read_calibration(args.start)[0]) if args.start else parameters_for(folder)
     rep = calibrate(args.out, bounds=bounds, budget=args.budget, seed=args.seed, popsize=args.popsize,
                     aircraft_folder=folder, write=args.write, show_progress=not args.no_progress,
-                    force=args.force, start=start,
+                    force=args.force, start=start, method=args.method,
                     alpha_deg=FINE_ALPHA_DEG if args.tunnel_grid == "fine" else REPORT_ALPHA_DEG)
     worst = sorted(rep["targets"].items(), key=lambda kv: -kv[1]["violation"])
     print(f"best objective {rep['objective']:.4g} after {rep['search']['evaluations']} evaluations"

@@ -154,7 +154,7 @@ def _resample(traj_t, traj_x, knots_t, knots_u, T, N):
 
 
 def guess_from_baseline(nlp, base, problem):
-    """Standard recovery resampled on the grid, final time = its time to level flight."""
+    """A baseline recovery resampled on the grid, final time = its time to level flight."""
     T = float(np.clip(base.time_to_level_s, problem.T_min_s, problem.T_max_s))
     tr = base.sim
     if tr.t[-1] < T:  # hold the last state (only when T was clipped upwards)
@@ -215,12 +215,15 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
         bases["standard"] = std
     except SpinOcpError as exc:  # e.g. rate limits so slow that the standard recovery never ends
         std = None
-        say(f"baseline standard: unavailable ({exc}); initial guess = the spin held")
+        say(f"baseline standard: unavailable ({exc})")
     if with_baselines:
         try:
             bases["report"] = bl.report_recovery(full, problem, spin)
         except SpinOcpError as exc:
             say(f"baseline report: unavailable ({exc})")
+    guess = std if std is not None else bases.get("report")
+    say("initial guess: " + ("the standard recovery" if std is not None else
+                             "the report's recovery" if guess is not None else "the spin held (no baseline recovers)"))
     for n, b in bases.items():
         say(f"baseline {n}: altitude lost {b.altitude_lost_m:.1f} m, level after {b.time_to_level_s:.2f} s")
     t_build = time.perf_counter()
@@ -229,8 +232,8 @@ def solve_recovery(problem, model=None, progress=print, resimulate=True, with_ba
     nlp = build_nlp(problem, spin.x, spin.u, nlp_model(problem), on_iteration=on_iteration, say=say)
     say(f"NLP built: N = {nlp.N}, {nlp.n_w} variables, {len(nlp.lbg)} constraints, Hessian {nlp.hessian}, "
         f"{_solver_kind(nlp.build)} ({time.perf_counter() - t_build:.2f} s)")
-    if std is not None:
-        X, C, R, T = guess_from_baseline(nlp, std, problem)
+    if guess is not None:
+        X, C, R, T = guess_from_baseline(nlp, guess, problem)
     else:
         X, C, R, T = guess_spin_held(full, nlp, spin, problem)
     lim = problem.control_limits()

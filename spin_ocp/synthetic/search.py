@@ -239,10 +239,19 @@ def edge_value(params, name):
     return getattr(params, field) / fac
 
 
+METHODS = ("de", "powell")  #: global (differential evolution) or local (Powell from the start)
+POWELL_STEP = 0.05  #: Powell's first step along each parameter, fraction of its bound range
+
+
 def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_folder=None, write=False,
               evaluate_fn=None, show_progress=True, fixed=None, force=False, start=None, final_fn="default",
-              alpha_deg=None):
+              alpha_deg=None, method="de"):
     """Search ``bounds`` ({edge name: (lo, hi)}) for at most ``budget`` evaluations.
+
+    ``method``: ``"de"`` (scipy's differential evolution, global, seeded) or ``"powell"`` (scipy's
+    bounded Powell, local, deterministic, from ``start`` with first steps of ``POWELL_STEP`` of
+    each bound range: it refines a feasible set where the feasible region is too narrow for a
+    population to find).
 
     Writes ``history.csv`` (one row per evaluation), ``calibration.json`` (best values, objective,
     every target's value and band) and ``calibration.toml`` (the best set) into ``out_dir``
@@ -253,10 +262,12 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     are hard (``targets.HARD_TARGETS``: a set missing one is rejected). With ``write`` the best set becomes ``aircraft_folder/calibration.toml`` and the tables are
     rebuilt (staged, swapped at the end). Returns the calibration.json dict.
     """
-    from scipy.optimize import differential_evolution
+    from scipy.optimize import differential_evolution, minimize
 
     from .targets import SEARCH_RTOL, evaluate
 
+    if method not in METHODS:
+        raise CalibrationError(f"unknown search method {method!r}; choose one of {', '.join(METHODS)}")
     bounds = parse_bounds(DEFAULT_BOUNDS if bounds is None else bounds)
     fixed = dict(fixed or {})
     for n in fixed:
@@ -304,10 +315,17 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
 
     x0 = [min(max(edge_value(start, n), bounds[n][0]), bounds[n][1]) for n in names]
     stopped = "budget"
+    lo, span = np.array([bounds[n][0] for n in names]), np.array([bounds[n][1] - bounds[n][0] for n in names])
     try:
-        differential_evolution(objective, [bounds[n] for n in names], seed=seed, popsize=popsize, x0=x0,
-                               maxiter=10**6, tol=0.0, atol=0.0, polish=False, init="latinhypercube",
-                               updating="immediate", workers=1)
+        if method == "de":
+            differential_evolution(objective, [bounds[n] for n in names], seed=seed, popsize=popsize, x0=x0,
+                                   maxiter=10**6, tol=0.0, atol=0.0, polish=False, init="latinhypercube",
+                                   updating="immediate", workers=1)
+        else:  # in unit coordinates, so one first step fits every parameter
+            minimize(lambda y: objective(lo + span * y), (np.array(x0) - lo) / span, method="Powell",
+                     bounds=[(0.0, 1.0)] * len(names),
+                     options={"direc": POWELL_STEP * np.eye(len(names)), "maxfev": 10**6, "xtol": 1e-3,
+                              "ftol": 1e-4})
         stopped = "converged"
     except _Budget:
         pass
@@ -315,8 +333,9 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
         if bar is not None:
             bar.close()
     best = hist.best
-    search = {"method": "scipy.optimize.differential_evolution (latinhypercube, immediate updating, "
-                        "no polish)", "seed": seed, "budget": budget, "popsize": popsize,
+    described = {"de": "scipy.optimize.differential_evolution (latinhypercube, immediate updating, no polish)",
+                 "powell": f"scipy.optimize.minimize Powell (bounded, unit coordinates, first steps {POWELL_STEP})"}
+    search = {"method": described[method], "seed": seed, "budget": budget, "popsize": popsize,
               "evaluations": len(hist.rows), "stopped": stopped,
               "wall_time_s": time.perf_counter() - t0,
               "objective": "sum of squared band violations (band widths), capped at 10 per target; "
