@@ -146,15 +146,33 @@ def test_failed_install_leaves_tables_untouched(tmp_path, monkeypatch):
     assert not list(tmp_path.glob(".calibrate-*"))  # staging cleaned up
 
 
-def test_shipped_tables_rebuild_bit_for_bit_from_calibration_toml(tmp_path):
+def _csv_table(path):
+    """(comment and header lines, numbers) of a table file."""
+    text, rows = [], []
+    for line in path.read_text().splitlines():
+        try:
+            rows.append([float(v) for v in line.split(",")])
+        except ValueError:
+            text.append(line)
+    return text, np.array(rows)
+
+
+def test_shipped_tables_rebuild_from_calibration_toml(tmp_path):
+    """Every table file rebuilt from calibration.toml has the shipped headers and values. The files
+    hold 10 significant digits; a value that is round-off around zero (|x| ~ 1e-14) or the 10th
+    digit may differ between machines (summation order of the strip model), nothing more."""
     from spin_ocp.aerodata.processing import build_tables
 
     folder = tmp_path / "wamira_like"
     shutil.copytree(SHIPPED, folder)
     build_tables(folder, force=True, progress=lambda *a: None)
     for part in ("raw", "processed"):
-        for p in sorted((SHIPPED / part).glob("*.csv")):
-            assert (folder / part / p.name).read_bytes() == p.read_bytes(), p.name
+        shipped = sorted((SHIPPED / part).glob("*.csv"))
+        assert shipped and sorted(p.name for p in (folder / part).glob("*.csv")) == [p.name for p in shipped]
+        for p in shipped:
+            (text_a, a), (text_b, b) = _csv_table(folder / part / p.name), _csv_table(p)
+            assert text_a == text_b, p.name
+            assert a.shape == b.shape and np.allclose(a, b, rtol=1e-9, atol=1e-12), p.name
 
 
 def test_calibration_file_is_validated(tmp_path):
