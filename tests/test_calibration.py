@@ -1,6 +1,6 @@
 """Calibration of the SYNTHETIC Wamira-like strip model: request validation, the search's
 bookkeeping and reproducibility, the staged install (an interrupted search leaves the tables
-untouched) and the bit-for-bit rebuild of the shipped tables from calibration.toml."""
+untouched) and the rebuild of the shipped tables from calibration.toml."""
 
 import csv
 import hashlib
@@ -15,6 +15,8 @@ from spin_ocp.cli import main
 from spin_ocp.synthetic import search
 from spin_ocp.synthetic.search import CalibrationError, calibrate, read_calibration
 from spin_ocp.synthetic.targets import band_violation
+
+from csv_tables import assert_same_table  # tests/csv_tables.py
 
 SHIPPED = TABLES_DIR / "wamira_like"
 SMALL = {"cn_dip_amp": (-0.5, 0.0), "rudder_tau": (0.5, 0.7)}
@@ -146,21 +148,9 @@ def test_failed_install_leaves_tables_untouched(tmp_path, monkeypatch):
     assert not list(tmp_path.glob(".calibrate-*"))  # staging cleaned up
 
 
-def _csv_table(path):
-    """(comment and header lines, numbers) of a table file."""
-    text, rows = [], []
-    for line in path.read_text().splitlines():
-        try:
-            rows.append([float(v) for v in line.split(",")])
-        except ValueError:
-            text.append(line)
-    return text, np.array(rows)
-
-
 def test_shipped_tables_rebuild_from_calibration_toml(tmp_path):
-    """Every table file rebuilt from calibration.toml has the shipped headers and values. The files
-    hold 10 significant digits; a value that is round-off around zero (|x| ~ 1e-14) or the 10th
-    digit may differ between machines (summation order of the strip model), nothing more."""
+    """Every table file rebuilt from calibration.toml has the shipped headers and values (to the
+    files' 10 digits: ``csv_tables``)."""
     from spin_ocp.aerodata.processing import build_tables
 
     folder = tmp_path / "wamira_like"
@@ -170,9 +160,7 @@ def test_shipped_tables_rebuild_from_calibration_toml(tmp_path):
         shipped = sorted((SHIPPED / part).glob("*.csv"))
         assert shipped and sorted(p.name for p in (folder / part).glob("*.csv")) == [p.name for p in shipped]
         for p in shipped:
-            (text_a, a), (text_b, b) = _csv_table(folder / part / p.name), _csv_table(p)
-            assert text_a == text_b, p.name
-            assert a.shape == b.shape and np.allclose(a, b, rtol=1e-9, atol=1e-12), p.name
+            assert_same_table(folder / part / p.name, p)
 
 
 def test_calibration_file_is_validated(tmp_path):

@@ -13,6 +13,8 @@ from spin_ocp.aerodata.database import load_database
 from spin_ocp.aerodata.processing import MIRROR_SIGN, build_tables, process, read_raw_runs
 from spin_ocp.aerodata.tables import FORCE_MOMENT, write_block
 from spin_ocp.errors import TableError
+
+from csv_tables import assert_same_table  # tests/csv_tables.py
 from spin_ocp.units import DEG
 
 REPO = Path(__file__).resolve().parent.parent
@@ -369,7 +371,7 @@ def test_shipped_tables_are_what_the_generator_and_processing_give(tmp_path):
     shipped = Path(__file__).resolve().parents[1] / "tables" / "wamira_like"
     wl.write_raw_runs(tmp_path / "raw")
     for f in sorted((shipped / "raw").glob("*.csv")):
-        assert (tmp_path / "raw" / f.name).read_text() == f.read_text(), f"stale raw run {f.name}"
+        assert_same_table(tmp_path / "raw" / f.name, f)  # stale raw run if not
     db, _ = process(tmp_path / "raw")
     ship = load_database(shipped / "processed")
     assert np.abs(db.base - ship.base).max() < 1e-8  # files carry 10 significant digits
