@@ -51,9 +51,16 @@ def provenance(traj, label=None):
     return str(label).strip() or "(no provenance label given)"
 
 
+LABEL_GAP_IN = 0.26  #: inches from the top of the heading to the top of the provenance label
+
+
 def title(fig, heading, label, y=0.995):
-    """Figure heading with the provenance label on its own line below."""
-    fig.suptitle(f"{heading}\n{label}", fontsize=12, y=y, va="top")
+    """Figure heading, and the provenance label below it in smaller type (wrapped to the figure's
+    width when it is longer)."""
+    fig.suptitle(heading, fontsize=12, y=y, va="top")
+    if label:
+        fig.text(0.5, y - LABEL_GAP_IN / fig.get_figheight(), label, ha="center", va="top", fontsize=8,
+                 color="0.3", wrap=True)
 
 
 def caption(fig, text):
