@@ -20,7 +20,7 @@ def add_parser(subparsers):
     q.add_argument("--force", action="store_true", help="overwrite PNGs already in --out")
     q.set_defaults(func=cmd_plot)
     c = sub.add_parser("calibrate", help="search the synthetic strip model's parameters against the "
-                       "manoeuvre, Table-1 and glide targets (differential evolution)")
+                       "manoeuvre, Table-1 and glide targets (differential evolution or Powell)")
     c.add_argument("aircraft", metavar="AIRCRAFT", help="the synthetic aircraft (wamira_like) or its folder")
     c.add_argument("--budget", type=int, default=300, help="number of evaluations (default 300)")
     c.add_argument("--seed", type=int, default=1, help="random seed of the search (default 1)")

@@ -1,7 +1,8 @@
 """Derivative-free calibration of the SYNTHETIC Wamira-like strip model against every target.
 
-``calibrate(...)`` runs scipy's differential evolution (seeded, one worker) over a declared set of
-strip-model parameters with bounds; each evaluation builds the tables (synthetic tunnel + the
+``calibrate(...)`` runs scipy's differential evolution (seeded, one worker), or a bounded Powell
+refinement from a start set (``method="powell"``), over a declared set of strip-model parameters
+with bounds; each evaluation builds the tables (synthetic tunnel + the
 report's processing), trims, flies the manoeuvre both ways and finds the Table-1 mode
 (:func:`~spin_ocp.synthetic.targets.evaluate`). The objective is the sum of squared band
 violations. Every evaluation is appended to ``history.csv``; the best one, with every target's
