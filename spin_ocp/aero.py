@@ -69,6 +69,13 @@ class TableAero:
         """Rotary-balance coefficients plus aileron increment: (Cx, Cy, Cz, Cl, Cm, Cn), 6x1."""
         return self.base(de, dr, beta, alpha, omega_star) + self.aileron(da, alpha, omega_star)
 
+    def rotary_at_controls(self, de, dr, da):
+        """:meth:`rotary` at fixed numeric controls (rad), as ``g(beta, alpha, omega_star)``:
+        the control axes contracted once (``TableInterpolant.fixed_leading``), same values."""
+        g_base = self.base.fixed_leading(de, dr)
+        g_ail = self.aileron.fixed_leading(da)
+        return lambda beta, alpha, omega_star: g_base(beta, alpha, omega_star) + g_ail(alpha, omega_star)
+
     def rotary_xz(self, de, dr, da, beta, alpha, omega_star):
         """Only (Cx, Cz) of :meth:`rotary` (cheaper; for the alpha-dot iteration), 2x1."""
         return self.base_xz(de, dr, beta, alpha, omega_star) + self.aileron_xz(da, alpha, omega_star)

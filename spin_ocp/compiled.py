@@ -108,11 +108,14 @@ def nlp_functions(vm_solver) -> list:
 
 
 def content_of(functions, names=()) -> str:
-    """What the generated C is a function of: the serialized expression graphs (every table
-    constant included) and the names of the derived functions generated with them (which
+    """What the generated C is a function of: the expression graphs serialized in one stream
+    (every table constant included, once: shared subgraphs are written once per stream, not
+    once per Function) and the names of the derived functions generated with them (which
     follow from the solver's options, e.g. no Hessian with a limited-memory one). Options that
     do not change the code (tolerances, print levels, callbacks) are not part of it."""
-    return "\n".join([" ".join(names)] + [f.serialize() for f in functions])
+    stream = ca.StringSerializer()
+    stream.pack(list(functions))
+    return " ".join(names) + "\n" + stream.encode()
 
 
 class _Lazy:

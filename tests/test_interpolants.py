@@ -144,3 +144,23 @@ def test_along_last_axis_equals_the_full_table(aircraft):
         full = np.asarray(aero.rotary_xz(*v)).ravel()
         sliced = np.asarray(ca.evalf(aero.rotary_xz_in_omega(*v[:5])(v[5]))).ravel()
         assert np.abs(full - sliced).max() < 1e-12
+
+
+def test_fixed_controls_equal_the_full_table(aircraft):
+    """The rotary tables with the control axes contracted (phase 1) are the same B-spline:
+    inside the data, in the padding, beyond it (held), and with controls at their table edges."""
+    aero = aircraft.aero
+    rng = np.random.default_rng(11)
+    (de_lo, de_hi), (dr_lo, dr_hi), (da_lo, da_hi) = (aero.control_ranges[n] for n in ("de", "dr", "da"))
+    settings = [(de_lo, dr_hi, da_lo), (de_hi, dr_lo, da_hi)]
+    settings += [(rng.uniform(de_lo, de_hi), rng.uniform(dr_lo, dr_hi), rng.uniform(da_lo, da_hi)) for _ in range(6)]
+    worst = 0.0
+    for de, dr, da in settings:
+        g = aero.rotary_at_controls(de, dr, da)
+        for _ in range(30):
+            s = [rng.uniform(-100, 100) * DEG, rng.uniform(-120, 200) * DEG, rng.uniform(-3, 3)]
+            full = np.asarray(aero.rotary(de, dr, da, *s)).ravel()
+            fixed = np.asarray(ca.evalf(g(*s))).ravel()
+            assert np.abs(full).max() > 0
+            worst = max(worst, float(np.max(np.abs(full - fixed) / (1.0 + np.abs(full)))))
+    assert worst < 1e-12

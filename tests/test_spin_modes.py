@@ -309,3 +309,20 @@ def test_pro_spin_sign_and_casadi_quaternion():
     f = ca.Function("q", [x], [quaternion_from_euler(x[0], x[1], x[2])])
     ang = (0.3, -0.7, 1.1)
     assert np.allclose(np.asarray(f(ang)).ravel(), quaternion_from_euler(*ang), atol=1e-15)
+
+
+def test_one_point_spin_balance_equals_the_array_form(aircraft):
+    """Phase 1's scalar path (root refinement) computes the same required moments and helix
+    angle as the array form, for both spin directions and with sideslip."""
+    from spin_ocp.spin.phase1 import SpinConstants
+
+    k = SpinConstants.of(aircraft, ft2m(10000.0))
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        al, be, om, CL = rng.uniform(0.1, 1.5), rng.uniform(-0.4, 0.4), rng.uniform(-0.6, 0.6), rng.uniform(0.1, 1.4)
+        sig = k.sigma_one(CL, om)
+        assert sig == pytest.approx(float(k.sigma(CL, om)), rel=1e-14, abs=1e-15)
+        one = np.array(k.required_one(al, be, om, sig))
+        arr = np.asarray(k.required(al, be, om, sig), float).ravel()
+        assert np.abs(arr).max() > 0
+        assert np.allclose(one, arr, rtol=1e-12, atol=1e-15)

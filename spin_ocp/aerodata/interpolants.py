@@ -119,6 +119,33 @@ class TableInterpolant:
 
         return g
 
+    def fixed_leading(self, *leading):
+        """The table with its first inputs fixed at the numbers ``leading``, as a function of the
+        others: ``g(*trailing) -> (n_outputs x 1)``.
+
+        The leading axes are contracted once, in numpy, with their B-spline basis at the (clamped)
+        values; what remains is a lower-dimensional B-spline equal to the full table to round-off
+        and much cheaper per point (4^2 fewer terms with two cubic axes fixed). For evaluations
+        at fixed controls over many states (the phase-1 spin prediction).
+        """
+        from scipy.interpolate import BSpline
+
+        k = len(leading)
+        coeffs = np.asarray(self.coefficients, float)
+        for ax, value in enumerate(leading):
+            lo, hi = self.domain[ax]
+            x = np.array([min(max(float(value), lo), hi)])
+            basis = BSpline.design_matrix(x, self.knots[ax], self.degrees[ax]).toarray()[0]
+            coeffs = np.tensordot(basis, coeffs, axes=(0, 0))
+        flat = np.moveaxis(coeffs, -1, 0).ravel(order="F")
+        knots = [list(t) for t in self.knots[k:]]
+        degrees, m, trailing = list(self.degrees[k:]), len(self.outputs), range(k, len(self.axes))
+
+        def g(*inputs):
+            return ca.bspline(self._clamp(ca.vertcat(*inputs), trailing), ca.DM(flat), knots, degrees, m, {})
+
+        return g
+
     def numeric(self, *inputs):
         """Evaluate on numbers; returns a numpy array of the outputs."""
         return np.asarray(self(*[float(v) for v in inputs]), float).ravel()

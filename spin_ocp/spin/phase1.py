@@ -30,7 +30,7 @@ from scipy.optimize import brentq
 
 from ..atmosphere import density
 from ..units import DEG, G0, deg2rad, rad2deg
-from .trim import pro_spin_sign
+from .trim import BufferedFunction, pro_spin_sign
 
 ALPHA_RANGE = (2.0 * DEG, 88.0 * DEG)  #: alpha searched (inside the tested 0-90 deg)
 OMEGA_STAR_MAX = 0.6  #: |Omega*| searched (the tested range)
@@ -41,15 +41,18 @@ class CoefficientEvaluator:
     """Numpy evaluation of the rotary-balance coefficients at fixed controls, batched with ``map``.
 
     ``coef(beta, alpha, omega_star)`` with arrays of equal shape returns an array (..., 6) of
-    (Cx, Cy, Cz, Cl, Cm, Cn). Mapped functions are built per batch size and kept on the instance.
+    (Cx, Cy, Cz, Cl, Cm, Cn). Mapped functions are built per batch size and kept on the instance;
+    single points (:meth:`scalar`) go through bound buffers (``trim.BufferedFunction``).
     """
 
     def __init__(self, aero, de, dr, da):
         self.controls = (float(de), float(dr), float(da))
         b, a, w = ca.MX.sym("beta"), ca.MX.sym("alpha"), ca.MX.sym("om")
-        c = aero.rotary(de, dr, da, b, a, w)
+        at_controls = getattr(aero, "rotary_at_controls", None)  # tables: control axes contracted once
+        c = at_controls(de, dr, da)(b, a, w) if at_controls else aero.rotary(de, dr, da, b, a, w)
         self.fun = ca.Function("rotary_at_controls", [b, a, w], [c])
         self._maps = {}
+        self._one = BufferedFunction(self.fun)
 
     def __call__(self, beta, alpha, omega_star):
         beta, alpha, omega_star = np.broadcast_arrays(*(np.asarray(v, float) for v in (beta, alpha, omega_star)))
@@ -65,8 +68,8 @@ class CoefficientEvaluator:
         return out.T.reshape(shape + (6,))
 
     def scalar(self, beta, alpha, omega_star):
-        """One point, as a float array of 6."""
-        return np.asarray(self.fun(beta, alpha, omega_star), float).ravel()
+        """One point, as a float array of 6 (a copy)."""
+        return self._one(beta, alpha, omega_star)[0].copy()
 
 
 def lift_drag(C, alpha, beta):
@@ -106,6 +109,19 @@ class SpinConstants:
         h = np.cross(w, Iw)
         k = 8 * omega_star ** 2 / (self.rho * self.S * self.b ** 2)
         return np.stack([k * h[..., 0] / self.b, k * h[..., 1] / self.c, k * h[..., 2] / self.b], -1)
+
+    def required_one(self, alpha, beta, omega_star, sigma):
+        """:meth:`required` at one point (floats, no array overhead): (Cl, Cm, Cn)."""
+        e = beta + sigma
+        w = (math.cos(alpha) * math.cos(e), math.sin(e), math.sin(alpha) * math.cos(e))
+        Iw = [sum(row[j] * w[j] for j in range(3)) for row in self.inertia.tolist()]
+        h = (w[1] * Iw[2] - w[2] * Iw[1], w[2] * Iw[0] - w[0] * Iw[2], w[0] * Iw[1] - w[1] * Iw[0])
+        k = 8 * omega_star ** 2 / (self.rho * self.S * self.b ** 2)
+        return k * h[0] / self.b, k * h[1] / self.c, k * h[2] / self.b
+
+    def sigma_one(self, CL, omega_star):
+        """:meth:`sigma` at one point (floats)."""
+        return math.atan(self.rho * self.S * self.b * CL / (4 * self.m * omega_star))
 
 
 @dataclass
@@ -202,17 +218,26 @@ def phase1(model_or_aircraft, u, altitude_m, sign=None, n_alpha=173, n_omega=61)
         sig = k.sigma(CL, om)
         return C[..., 4] - k.required(al, be, om, sig)[..., 1]
 
+    def pitch_excess_one(al, om):  # pitch_excess at one point, beta = 0 (floats)
+        C = ev.scalar(0.0, al, om)
+        CL = C[0] * math.sin(al) - C[2] * math.cos(al)
+        return C[4] - k.required_one(al, 0.0, om, k.sigma_one(CL, om))[1]
+
     A, W = np.meshgrid(alphas, oms, indexing="ij")
     G = pitch_excess(ev(0.0 * A, A, W), A, W)
 
     def om_of_alpha(al, g_row=None):
         if g_row is None:
             g_row = pitch_excess(ev(np.zeros_like(oms), np.full_like(oms, al), oms), al, oms)
-        roots = _all_roots(g_row, oms, lambda w: pitch_excess(ev.scalar(0.0, al, w), al, w))
+        roots = _all_roots(g_row, oms, lambda w: pitch_excess_one(al, w))
         return min(roots, key=abs) if roots else np.nan
 
     def roll_excess(be, al, om):
-        C = ev.scalar(be, al, om) if np.ndim(be) == 0 else ev(be, np.full_like(be, al), np.full_like(be, om))
+        if np.ndim(be) == 0:  # one point (floats)
+            C = ev.scalar(be, al, om)
+            CL = float(lift_drag(C, al, be)[0])
+            return C[3] - k.required_one(al, be, om, k.sigma_one(CL, om))[0]
+        C = ev(be, np.full_like(be, al), np.full_like(be, om))
         CL, _ = lift_drag(C, al, be)
         sig = k.sigma(CL, om)
         return C[..., 3] - k.required(al, be, om, sig)[..., 0]
