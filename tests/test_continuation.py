@@ -135,6 +135,24 @@ def test_atlas_dask_matches_process_pool():
     assert n[0, 0] >= 1  # full pro-spin rudder spins
 
 
+def test_atlas_queue_workers_share_the_cells_and_report_a_failure(tmp_path):
+    """The local pool's workers take every cell exactly once, one result per cell; a worker that
+    fails (here: an aircraft folder that is not there) raises in the caller instead of hanging."""
+    from spin_ocp.errors import SpinOcpError
+    from spin_ocp.spin.atlas import _run_local
+
+    controls = {(0, j): (math.radians(-25), math.radians(dr), 0.0) for j, dr in enumerate((-25, -5, 5))}
+    got = []
+    _run_local(controls, 2, ("wamira_like", ALT, False, False, None), lambda k, c: got.append((k, c)))
+    assert sorted(k for k, _ in got) == sorted(controls)
+    for k, cell in got:
+        assert cell["dr_deg"] == pytest.approx(math.degrees(controls[k][1]))
+    missing = ("wamira_like", ALT, False, False, None)
+    missing = (str(tmp_path / "no_such_aircraft"),) + missing[1:]
+    with pytest.raises(SpinOcpError, match="no_such_aircraft"):
+        _run_local(controls, 2, missing, lambda k, c: None)
+
+
 def test_atlas_batches_cover_every_cell_once_in_order():
     from spin_ocp.spin.atlas import batches
 

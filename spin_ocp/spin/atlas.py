@@ -1,9 +1,11 @@
 """Spin-mode atlas: ``find_spin_modes`` over a grid of control settings, through any executor.
 
 Each cell runs in a worker that rebuilds the model from the aircraft name or folder (CasADi
-Functions are never pickled). The executor is anything with the ``concurrent.futures``
-interface: a ``ProcessPoolExecutor`` (default, 2 workers, 'spawn' start) or a Dask cluster's
-``dask.distributed.Client(address).get_executor()`` when a scheduler address is given.
+Functions are never pickled). By default the cells go to a local process pool (2 workers,
+'spawn' start) whose workers each build the model once and take cells from a queue until it is
+empty. Any other executor with the ``concurrent.futures`` interface, e.g. a Dask cluster's
+``dask.distributed.Client(address).get_executor()`` when a scheduler address is given, gets the
+cells in batches (:func:`batches`, the model built once per batch).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import multiprocessing
+import queue
 import time
 from dataclasses import dataclass, field
 
@@ -21,6 +24,31 @@ from ..units import deg2rad, rad2deg
 from .modes import DEFAULT_ALTITUDE_M
 
 
+def _model_and_finder(aircraft_ref, compile):
+    """(model, mode finder, build time s) of one worker."""
+    from ..aircraft import load_aircraft
+    from ..dynamics import SpinModel
+    from .modes import ModeFinder
+
+    t0 = time.perf_counter()
+    model = SpinModel(load_aircraft(aircraft_ref))
+    return model, ModeFinder(model, compile=compile), time.perf_counter() - t0
+
+
+def _one_cell(model, finder, control, altitude_m, both_signs, allow_outside_travel):
+    """One cell's modes as a JSON-ready dict (no CasADi objects), with its wall time."""
+    from ..solver_output import casadi_messages_hidden
+    from .modes import find_spin_modes
+
+    de, dr, da = control
+    t0 = time.perf_counter()
+    with casadi_messages_hidden():
+        modes = find_spin_modes(model, [de, dr, da, 0.0], altitude_m, both_signs=both_signs, finder=finder,
+                                allow_outside_travel=allow_outside_travel)
+    return {"de_deg": rad2deg(de), "dr_deg": rad2deg(dr), "da_deg": rad2deg(da),
+            "modes": [m.to_json() for m in modes], "wall_time_s": time.perf_counter() - t0}
+
+
 def atlas_cells(aircraft_ref, controls, altitude_m, both_signs=False, allow_outside_travel=False, compile=None):
     """A batch of cells (runs in a worker): for each (de, dr, da) in ``controls`` (rad), its modes
     as JSON-ready dicts (no CasADi objects). The model and its mode finder are built once per
@@ -29,24 +57,30 @@ def atlas_cells(aircraft_ref, controls, altitude_m, both_signs=False, allow_outs
     ``compile``: the mode finder's setting (:func:`spin_ocp.compiled.build_nlpsol`); compiled,
     the batch loads the library from the on-disk cache (the caller compiles it first, once).
     CasADi's own messages are kept out of the worker's output (:mod:`spin_ocp.solver_output`)."""
-    from ..aircraft import load_aircraft
-    from ..dynamics import SpinModel
-    from ..solver_output import casadi_messages_hidden
-    from .modes import ModeFinder, find_spin_modes
-
-    t0 = time.perf_counter()
-    model = SpinModel(load_aircraft(aircraft_ref))
-    finder = ModeFinder(model, compile=compile)
-    build_s, out = time.perf_counter() - t0, []
-    for de, dr, da in controls:
-        t0 = time.perf_counter()
-        with casadi_messages_hidden():
-            modes = find_spin_modes(model, [de, dr, da, 0.0], altitude_m, both_signs=both_signs, finder=finder,
-                                    allow_outside_travel=allow_outside_travel)
-        out.append({"de_deg": rad2deg(de), "dr_deg": rad2deg(dr), "da_deg": rad2deg(da),
-                    "modes": [m.to_json() for m in modes], "wall_time_s": time.perf_counter() - t0 + build_s})
+    model, finder, build_s = _model_and_finder(aircraft_ref, compile)
+    out = []
+    for control in controls:
+        out.append(_one_cell(model, finder, control, altitude_m, both_signs, allow_outside_travel))
+        out[-1]["wall_time_s"] += build_s
         build_s = 0.0  # the first cell of a batch carries the build
     return out
+
+
+def atlas_queue_worker(aircraft_ref, todo, done, altitude_m, both_signs=False, allow_outside_travel=False,
+                       compile=None):
+    """A local worker fed by queues: builds the model and mode finder once, then takes
+    ``(key, (de, dr, da))`` items from ``todo`` until ``None`` and puts ``(key, cell)`` on
+    ``done`` after each cell (so progress moves per cell and the cells balance over the workers).
+    Returns the number of cells it ran."""
+    model, finder, build_s = _model_and_finder(aircraft_ref, compile)
+    n = 0
+    while (item := todo.get()) is not None:
+        key, control = item
+        cell = _one_cell(model, finder, control, altitude_m, both_signs, allow_outside_travel)
+        cell["wall_time_s"] += build_s
+        build_s, n = 0.0, n + 1
+        done.put((key, cell))
+    return n
 
 
 def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False, allow_outside_travel=False):
@@ -118,6 +152,52 @@ def check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers
     return grids[0], grids[1], notes
 
 
+def _run_local(controls, workers, args, record):
+    """Cells on a local process pool whose workers build the model once each and take cells from a
+    queue (:func:`atlas_queue_worker`); ``record(key, cell)`` as each cell finishes."""
+    ref, altitude_m, both_signs, allow, compile = args
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Manager() as manager, cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        todo, done = manager.Queue(), manager.Queue()
+        for item in controls.items():
+            todo.put(item)
+        n = min(workers, len(controls))
+        for _ in range(n):
+            todo.put(None)
+        futs = [pool.submit(atlas_queue_worker, ref, todo, done, altitude_m, both_signs, allow, compile)
+                for _ in range(n)]
+        for _ in range(len(controls)):
+            while True:
+                try:
+                    record(*done.get(timeout=0.2))
+                    break
+                except queue.Empty:
+                    failed = [f for f in futs if f.done() and f.exception() is not None]
+                    if failed:
+                        raise failed[0].exception()
+        for f in futs:
+            f.result()
+
+
+def _run_batches(controls, executor, scheduler, workers, args, record):
+    """Cells in batches (:func:`atlas_cells`) through ``executor`` or a Dask ``scheduler``'s."""
+    ref, altitude_m, both_signs, allow, compile = args
+    closer = None
+    if executor is None:
+        executor, closer = make_executor(scheduler, workers)
+    try:
+        keys = list(controls)
+        futs = {executor.submit(atlas_cells, ref, [controls[k] for k in batch], altitude_m, both_signs, allow,
+                                compile): batch
+                for batch in batches(keys, workers)}
+        for fut in cf.as_completed(futs):
+            for key, res in zip(futs[fut], fut.result()):
+                record(key, res)
+    finally:
+        if closer:
+            closer()
+
+
 def make_executor(scheduler=None, workers=2):
     """(executor, closer): a Dask executor if ``scheduler`` is an address, else a process pool."""
     if scheduler:
@@ -131,7 +211,9 @@ def make_executor(scheduler=None, workers=2):
 
 def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTITUDE_M, executor=None, workers=2,
                scheduler=None, progress=print, both_signs=False, allow_outside_travel=False, compile=None):
-    """Atlas over de x dr (degrees at this edge) at da; cells through ``executor`` (or a new one).
+    """Atlas over de x dr (degrees at this edge) at da; cells through ``executor``, a Dask
+    ``scheduler``'s, or (neither given) a local pool of ``workers`` processes fed by a queue, each
+    building the model once (:func:`atlas_queue_worker`).
 
     ``aircraft_ref`` is a shipped aircraft name or a folder path (a string: workers load it).
     Every grid value, the altitude and ``workers`` are checked before any worker starts
@@ -149,28 +231,26 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTI
         from .modes import ModeFinder
 
         ModeFinder(SpinModel(load_aircraft(aircraft_ref)), compile=True)
-    own = executor is None
-    closer = None
-    if own:
-        executor, closer = make_executor(scheduler, workers)
+    own = executor is None and not scheduler
+    controls = {(i, j): (deg2rad(de_deg[i]), deg2rad(dr_deg[j]), deg2rad(float(da_deg)))
+                for i in range(len(de_deg)) for j in range(len(dr_deg))}
+    bar = progress_bar(total=len(controls), desc="atlas cells", unit="cell")
+    done = {}
+
+    def record(key, res):
+        done[key] = res
+        bar.update(1)
+        if progress:
+            st = sum(m["stable"] for m in res["modes"])
+            bar.echo(progress, f"[{len(done)}/{len(controls)}] de {res['de_deg']:+.1f} dr {res['dr_deg']:+.1f} deg: "
+                     f"{len(res['modes'])} mode(s), {st} stable ({res['wall_time_s']:.1f} s)")
+
+    args = (str(aircraft_ref), float(altitude_m), both_signs, allow_outside_travel, compile)
     try:
-        keys = [(i, j) for i in range(len(de_deg)) for j in range(len(dr_deg))]
-        futs = {executor.submit(atlas_cells, str(aircraft_ref),
-                                [(deg2rad(de_deg[i]), deg2rad(dr_deg[j]), deg2rad(float(da_deg))) for i, j in batch],
-                                float(altitude_m), both_signs, allow_outside_travel, compile): batch
-                for batch in batches(keys, workers)}
-        done = {}
-        bar = progress_bar(total=len(keys), desc="atlas cells", unit="cell")
-        for fut in cf.as_completed(futs):
-            for key, res in zip(futs[fut], fut.result()):
-                done[key] = res
-                bar.update(1)
-                if progress:
-                    st = sum(m["stable"] for m in res["modes"])
-                    bar.echo(progress, f"[{len(done)}/{len(keys)}] de {res['de_deg']:+.1f} dr {res['dr_deg']:+.1f} deg: "
-                             f"{len(res['modes'])} mode(s), {st} stable ({res['wall_time_s']:.1f} s)")
-        bar.close()
+        if own:
+            _run_local(controls, workers, args, record)
+        else:
+            _run_batches(controls, executor, scheduler, workers, args, record)
     finally:
-        if own and closer:
-            closer()
-    return Atlas(de_deg, dr_deg, float(da_deg), float(altitude_m), [done[k] for k in keys], str(aircraft_ref))
+        bar.close()
+    return Atlas(de_deg, dr_deg, float(da_deg), float(altitude_m), [done[k] for k in controls], str(aircraft_ref))
