@@ -150,14 +150,15 @@ def compile_record(name):
 
 # --- 6: atlas -------------------------------------------------------------------------------------
 
-def bench_atlas(workers=2):
-    """Wall time of the README's 16-cell atlas (de -25 -12.5 0 23 x dr -25 -20 -15 0, 10 000 ft)."""
+def bench_atlas(workers=2, compile=None):
+    """Wall time of the README's 16-cell atlas (de -25 -12.5 0 23 x dr -25 -20 -15 0, 10 000 ft);
+    ``compile=True``: the mode finder from compiled C (the continuation row compiled it already)."""
     from spin_ocp.spin.atlas import spin_atlas
     from spin_ocp.units import ft2m
 
     t0 = time.perf_counter()
     at = spin_atlas("wamira_like", [-25, -12.5, 0, 23], [-25, -20, -15, 0], 0.0, ft2m(10000.0),
-                    workers=workers, progress=None)
+                    workers=workers, progress=None, compile=compile)
     return {"wall_s": time.perf_counter() - t0, "cells": len(at.cells), "workers": workers,
             "modes": sum(len(c["modes"]) for c in at.cells)}
 
@@ -233,6 +234,7 @@ def main(argv=None):
     cont_c = bench_continuation(R["continuation"], compile=True)
     log("[6] atlas, 16 cells on 2 workers ...")
     atlas = bench_atlas(2)
+    atlas_c = bench_atlas(2, compile=True)
     machine["load_average_after"] = list(os.getloadavg())
     total = time.perf_counter() - wall0
 
@@ -301,6 +303,8 @@ def main(argv=None):
                  cont_c["repeats"], cont_c["points_per_s"] / cont["points_per_s"], "x VM continuation"))
     rows.append(("6", f"atlas {atlas['cells']} cells, {atlas['workers']} workers ({atlas['modes']} modes)",
                  atlas["wall_s"], "t", 1, atlas["wall_s"] / 10.0, "/ 10 s target"))
+    rows.append(("6", f"atlas, compiled C mode finder ({atlas_c['modes']} modes)",
+                 atlas_c["wall_s"], "t", 1, atlas_c["wall_s"] / 10.0, "/ 10 s target"))
 
     lines = [f"{'#':2s} {'benchmark':64s} {'median':>11s} {'reps':>5s} {'ratio':>9s}  ratio of",
              "-" * 114]
@@ -337,7 +341,7 @@ def main(argv=None):
             "cli_recover_s": cli,
             "continuation_points_per_s": cont["points_per_s"],
             "continuation_compiled_points_per_s": cont_c["points_per_s"],
-            "atlas_16_cells_2_workers_s": atlas["wall_s"],
+            "atlas_16_cells_2_workers_s": atlas["wall_s"], "atlas_compiled_16_cells_2_workers_s": atlas_c["wall_s"],
         },
         "ratios": {
             "vm_over_c_step": vm / c, "jsbsim_c172x_over_c_step": jc["step"] / c,
@@ -359,7 +363,7 @@ def main(argv=None):
         "details": {"codegen": {k: ctx[k] for k in ("c_file_bytes", "generate_s", "make_O3_s")},
                     "jsbsim": js, "manoeuvre": man, "spin_trim": trim_summary, "recovery": rec,
                     "recovery_compile": rec_compile, "rockit": peer, "cli_recover": cli,
-                    "continuation": cont, "continuation_compiled": cont_c, "atlas": atlas},
+                    "continuation": cont, "continuation_compiled": cont_c, "atlas": atlas, "atlas_compiled": atlas_c},
         "table": table,
     }
     out = Path(args.out)
