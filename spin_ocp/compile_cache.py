@@ -217,6 +217,21 @@ def split_constants(c_text: str, min_size=1000):
 _DATA = re.compile(r"^const double (\w+)\[(\d+)\] =\n  \{(.*?)\};\n", re.MULTILINE | re.DOTALL)
 
 
+def _parse_doubles(body: str):
+    """The comma-separated decimal literals of a C initializer as float64 (correctly rounded, as
+    ``float``), or None when the text does not parse to its end."""
+    import warnings
+
+    import numpy as np
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy warns (and stops early) on unparsable text
+        try:
+            return np.fromstring(body.replace("\n", " "), dtype=float, sep=",")
+        except (ValueError, DeprecationWarning):
+            return None
+
+
 def data_assembly(data_text: str):
     """(assembly text, binary bytes) holding the constant tables of ``data_text`` (the second
     file of :func:`split_constants`) as raw doubles, or None if a table does not parse.
@@ -230,8 +245,8 @@ def data_assembly(data_text: str):
     chunks, offset = [], 0
     for m in _DATA.finditer(data_text):
         sym, size = m.group(1), int(m.group(2))
-        values = np.array([float(v) for v in m.group(3).replace("\n", " ").split(",") if v.strip()])
-        if values.size != size:
+        values = _parse_doubles(m.group(3))
+        if values is None or values.size != size:
             return None
         raw = values.astype("<f8").tobytes()
         asm += ["\t.balign 16", f"\t.globl {sym}", f"\t.type {sym}, @object", f"\t.size {sym}, {len(raw)}",

@@ -383,9 +383,11 @@ def test_constant_tables_assemble_to_the_same_doubles():
     body = ", ".join(repr(v) for v in values)
     data = f"/* tables */\nconst double pre_c1[5] =\n  {{{body}}};\nconst double pre_c7[2] =\n  {{1.5,\n  -2.25}};\n"
     asm, raw = cc.data_assembly(data)
-    assert np.array_equal(np.frombuffer(raw, "<f8"), np.array(values + [1.5, -2.25]))
+    got, want = np.frombuffer(raw, "<f8"), np.array(values + [1.5, -2.25])
+    assert np.array_equal(got.view("<i8"), want.view("<i8"))  # bit for bit (also the sign of -0.0)
     assert ".globl pre_c1" in asm and ".globl pre_c7" in asm and f'"{cc.DATA_BIN}", 40, 16' in asm
     assert cc.data_assembly(data.replace("[2]", "[3]")) is None  # a size that does not match: the C path
+    assert cc.data_assembly(data.replace("-2.25", "-2.25x")) is None  # a literal that does not parse: the C path
 
 
 def big_table_function():
