@@ -68,25 +68,26 @@ class Branch:
                                    "thrust_N": float(self.u[3])}, "altitude_m": self.altitude_m, "stop_reason": self.stop_reason}
 
 
-def _eval(finder, ws, u, h, k):
-    """(res(w), 6x7 Jacobian in scaled w) at scaled w = ``ws`` (``SpinTrimmer.jacobian_along``)."""
+def _eval(finder, ws, u, h, k, jac=None):
+    """(res(w), 6x7 Jacobian in scaled w) at scaled w = ``ws`` (``SpinTrimmer.jacobian_along``;
+    ``jac``: a :class:`~spin_ocp.spin.trim.BufferedFunction` of it to reuse, else one is made)."""
     w = ws * _SCALE
     uu = u.copy()
     uu[k] = w[6]
-    F, Jz, Jmu = BufferedFunction(finder.trimmer.jacobian_along)(w[:6], uu, h, _UNIT[k])
+    F, Jz, Jmu = (jac or BufferedFunction(finder.trimmer.jacobian_along))(w[:6], uu, h, _UNIT[k])
     return F.copy(), np.column_stack([Jz.reshape(6, 6).T * _SCALE[:6], Jmu])
 
 
 def _compiled_newton(corrector, wp, t):
     """:func:`~spin_ocp.spin.trim.continuation_corrector` from ``wp`` (``corrector``: a
     :class:`~spin_ocp.spin.trim.BufferedFunction` with u, altitude, e and scale bound):
-    (w, res, J, tangent, iteration) where ``iteration`` is the first Newton iterate whose bordered
+    (w, res, tangent, iteration) where ``iteration`` is the first Newton iterate whose bordered
     residual is below ``CORRECTOR_TOL``, or None (then w is the last iterate and the caller goes
-    on with single steps)."""
-    w, F, J, norms, t_next = corrector(wp, t)
-    below = np.flatnonzero(norms < CORRECTOR_TOL)
-    return (w.copy(), F.copy(), J.reshape(7, 6).T.copy(), t_next.copy(),
-            int(below[0]) if below.size and np.isfinite(w).all() else None)
+    on with single steps). ``res`` and ``tangent`` are the corrector's buffers: the next call
+    overwrites them (the Jacobian it returns is not needed: the tangent comes with it)."""
+    w, F, _, norms, t_next = corrector(wp, t)
+    it = next((i for i, n in enumerate(norms.tolist()) if n < CORRECTOR_TOL), None)
+    return w.copy(), F, t_next, (it if it is not None and np.isfinite(w).all() else None)
 
 
 def _norm(x):
@@ -110,11 +111,12 @@ def _eigenvalues(finder, Z, mus, u, h, k):
     Y = np.hstack([Z[:, :3], Z[:, 3:4] * k_b, Z[:, 4:]])
     f8 = BufferedFunction(finder.f8)
     f8.set(Y[0], u, h)
-    A = np.empty((len(Y), 8, 8))
+    u_in = f8.args[1]
+    A = np.empty((len(Y), 64))  # row i: A of point i, column-major
     for i, (y, mu) in enumerate(zip(Y, mus)):
-        f8.args[1][k] = mu
-        A[i] = f8(y)[1].reshape(8, 8).T
-    ev = np.linalg.eigvals(A)
+        u_in[k] = mu
+        A[i] = f8(y)[1]
+    ev = np.linalg.eigvals(A.reshape(-1, 8, 8).transpose(0, 2, 1))
     return np.take_along_axis(ev, np.lexsort((ev.imag, -ev.real), axis=-1), axis=-1)
 
 
@@ -146,7 +148,8 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
         raise ConvergenceError(f"continuation start is not a spin trim (residual {res:.1e}); "
                                "start from a mode of find_spin_modes")
     w = np.append(z0, mu0) / _SCALE
-    F, J = _eval(finder, w, u, altitude_m, k)
+    jac = BufferedFunction(finder.trimmer.jacobian_along)
+    F, J = _eval(finder, w, u, altitude_m, k, jac)
     t = _tangent(J)
     direction = np.sign(mu_end - mu0) or 1.0
     if t[6] * direction < 0:
@@ -158,13 +161,13 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
     stop = f"reached max_points = {max_points}"
     while len(pts) < max_points:
         wp = pts[-1] + h * ts[-1]
-        wn, F, J, t_next, it = _compiled_newton(corrector, wp, ts[-1])
+        wn, F, t_next, it = _compiled_newton(corrector, wp, ts[-1])
         ok = it is not None
         t_next = t_next if ok else None  # the tangent at wn, unless the steps below move wn
         first = CORRECTOR_STEPS if ok or np.isfinite(wn).all() else 0
         wn = wn if first else wp.copy()
         for it in ([] if ok else range(first, 12)):  # on from the last iterate, one step per call
-            F, J = _eval(finder, wn, u, altitude_m, k)  # at wn: reused below when wn is accepted
+            F, J = _eval(finder, wn, u, altitude_m, k, jac)  # at wn: reused below when wn is accepted
             G = np.append(F, ts[-1] @ (wn - wp))
             if _norm(G) < CORRECTOR_TOL:
                 ok = True
@@ -175,7 +178,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             except np.linalg.LinAlgError:
                 break
         if not ok:
-            F, J = _eval(finder, wn, u, altitude_m, k)
+            F, J = _eval(finder, wn, u, altitude_m, k, jac)
             ok = np.linalg.norm(F) < 1e-10
         if not ok or _norm(wn - pts[-1]) > 3 * h:
             h /= 2
@@ -188,7 +191,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             stop = "left the physical box (V, alpha, beta, Omega, theta, phi)"
             break
         # the tangent at wn: from the compiled corrector, or from J, the Jacobian at wn (the last evaluation)
-        t = t_next if t_next is not None else _tangent(J, ts[-1])
+        t = t_next.copy() if t_next is not None else _tangent(J, ts[-1])
         # stop at mu_end or at the control range: place the last point on it (corrector at fixed mu)
         target, mu_new, mu_old = None, float(wn[6]), float(pts[-1][6])
         for cand, why in ((mu_end, "reached the end value"), (mu_lo, "reached the control range"),
