@@ -76,13 +76,14 @@ def cache_dir() -> Path:
     return base / "spin_ocp"
 
 
-def default_flags() -> tuple:
-    """Flags of the code units: $SPIN_OCP_CFLAGS split on spaces, else :data:`DEFAULT_FLAGS`.
+def default_flags(fallback=DEFAULT_FLAGS) -> tuple:
+    """Flags of the code units: $SPIN_OCP_CFLAGS split on spaces, else ``fallback``
+    (:data:`DEFAULT_FLAGS`, or a library's own default, e.g. the spin trim's -O3).
 
     -O1 is the measured compromise for the recovery NLP: -O0 code ran its Hessian slower than the
     virtual machine, -O1 several times faster, -O2 compiled longer for little more."""
     env = os.environ.get(ENV_FLAGS, "").strip()
-    return tuple(shlex.split(env)) if env else DEFAULT_FLAGS
+    return tuple(shlex.split(env)) if env else tuple(fallback)
 
 
 def find_compiler() -> Compiler | None:

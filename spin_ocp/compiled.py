@@ -23,7 +23,8 @@ happened (compiled or not, cache hit, compile time, message).
 
 The default can be set per process by the environment variable ``SPIN_OCP_COMPILE``
 (``auto``, ``1``/``yes``, ``0``/``no``); an explicit argument wins over it. ``flags`` (default
-``$SPIN_OCP_CFLAGS`` or ``-O1``) are the optimisation flags of the code; the tables compile at -O0.
+``$SPIN_OCP_CFLAGS`` or ``-O1``; the spin trim's library ``-O3``, :data:`spin_ocp.spin.trim.TRIM_CFLAGS`)
+are the optimisation flags of the code; the tables compile at -O0.
 
 Compiling prints progress (the C size, the compiler, a heartbeat every 15 s, the compile time)
 through ``say``; the solve starts once the library is loaded. Only the first run of a given

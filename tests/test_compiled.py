@@ -209,6 +209,16 @@ def test_recovery_key_follows_N_not_the_initial_altitude(aircraft):
     assert key(pr.with_options(N=5), 3000.0) != k
 
 
+def test_flags_default_per_library_and_the_environment_wins(monkeypatch):
+    """A library's own default flags (the spin trim's -O3) apply unless $SPIN_OCP_CFLAGS is set."""
+    from spin_ocp.spin.trim import TRIM_CFLAGS
+
+    monkeypatch.delenv(cc.ENV_FLAGS, raising=False)
+    assert cc.default_flags() == cc.DEFAULT_FLAGS and cc.default_flags(TRIM_CFLAGS) == ("-O3",)
+    monkeypatch.setenv(cc.ENV_FLAGS, "-O0 -g")
+    assert cc.default_flags(TRIM_CFLAGS) == ("-O0", "-g") == cc.default_flags()
+
+
 @pytest.fixture
 def quick_flags(monkeypatch):
     """-O0: the agreement does not depend on the optimisation level, and it compiles fastest."""

@@ -10,8 +10,10 @@ length, not mu, parameterises it; a fold shows as a sign change of dmu/ds.
 A point costs one call of the corrector Function (:func:`~spin_ocp.spin.trim.continuation_corrector`,
 compiled with the trim's library when the mode finder is): up to three Newton steps, the
 residual, Jacobian and tangent at the corrected point; only when it has not converged do single
-steps follow from Python. The compiled functions are called on bound numpy buffers
-(:class:`~spin_ocp.spin.trim.BufferedFunction`), not through CasADi's argument conversion.
+steps follow from Python. The compiled functions (the trim's library, at -O3:
+:data:`~spin_ocp.spin.trim.TRIM_CFLAGS`) are called on bound numpy buffers
+(:class:`~spin_ocp.spin.trim.BufferedFunction`), not through CasADi's argument conversion; compiled,
+the corrector call and the stability Jacobian are about three quarters of a point's time.
 
 Stability at each point from the eigenvalues of the full 8-state dynamics (``modes``: the
 Jacobian of ``f8``, one call per point once the branch is done, eigenvalues in one batched

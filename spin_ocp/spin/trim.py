@@ -38,6 +38,11 @@ from ..frames import gravity_direction_body, quaternion_from_euler
 from ..units import DEG, G0, rad2deg
 
 RESIDUAL_TOL = 1e-9  #: accepted scaled residual norm of a spin mode
+#: C flags of the trim library unless $SPIN_OCP_CFLAGS is set: its Functions run once per point of a
+#: continuation (corrector, stability Jacobian) and per Newton step. At -O3 they took about 0.6 of
+#: their -O1 time (-O2: 0.8) with bit-for-bit the same results; the one-off compile took 54 s of CPU
+#: instead of 20 s (-O2: 36 s)
+TRIM_CFLAGS = ("-O3",)
 #: Ipopt Hessian of the Lagrangian -> its barrier update (see the module notes)
 HESSIANS = {"limited-memory": "monotone", "exact": "adaptive"}
 _POLISH_TOL = 1e-12
@@ -179,7 +184,7 @@ class SpinTrimmer:
 
     Holds the residual Function, its Jacobians and one Ipopt solver (controls and altitude are
     its parameters, the sign of Omega is set by the bounds), compiled from cached C when
-    ``compile`` allows (:func:`spin_ocp.compiled.build_nlpsol`); ``hessian`` is Ipopt's Hessian of
+    ``compile`` allows (:func:`spin_ocp.compiled.build_nlpsol`, at :data:`TRIM_CFLAGS`); ``hessian`` is Ipopt's Hessian of
     the Lagrangian ("limited-memory" or "exact", see the module notes). ``extra`` Functions (e.g. the
     stability Jacobian of :class:`~spin_ocp.spin.modes.ModeFinder`) go into the same library and
     come back in ``functions`` by name. Build one per model and process; never pickle it (CasADi
@@ -187,6 +192,7 @@ class SpinTrimmer:
     """
 
     def __init__(self, model, ipopt_options=None, compile=None, extra=(), hessian="limited-memory"):
+        from ..compile_cache import default_flags
         from ..compiled import build_nlpsol
 
         self.model = model
@@ -215,6 +221,7 @@ class SpinTrimmer:
                 "ipopt.nlp_scaling_method": "none", "error_on_fail": False}
         opts.update(ipopt_options or {})
         self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile, auto_compiles=False,
+                                  flags=default_flags(TRIM_CFLAGS),
                                   extra=[residual, jacobian, newton_step, jac_along, corrector, *extra])
         self.solver = self.build.solver
         #: name -> Function, compiled with the solver when it is (Newton polish, continuation, extra)
