@@ -151,6 +151,23 @@ def test_atlas_queue_workers_share_the_cells_and_report_a_failure(tmp_path):
     missing = (str(tmp_path / "no_such_aircraft"),) + missing[1:]
     with pytest.raises(SpinOcpError, match="no_such_aircraft"):
         _run_local(controls, 2, missing, lambda k, c: None)
+    # a cell that fails in its worker (rudder beyond its travel) raises too
+    bad = {(0, 0): (math.radians(-25), math.radians(60), 0.0), (0, 1): controls[(0, 0)]}
+    with pytest.raises(SpinOcpError, match="60"):
+        _run_local(bad, 2, ("wamira_like", ALT, False, False, None), lambda k, c: None)
+
+
+def test_atlas_queue_stop_leaves_one_stop_sign_per_worker():
+    """After a failure the queue is emptied and each worker finds a stop sign after its current cell."""
+    import queue
+
+    from spin_ocp.spin.atlas import _stop_workers
+
+    q = queue.Queue()
+    for item in [((0, j), (0.0, 0.0, 0.0)) for j in range(5)] + [None, None]:
+        q.put(item)
+    _stop_workers(q, 2)
+    assert [q.get_nowait() for _ in range(2)] == [None, None] and q.empty()
 
 
 def test_atlas_batches_cover_every_cell_once_in_order():

@@ -166,17 +166,36 @@ def _run_local(controls, workers, args, record):
             todo.put(None)
         futs = [pool.submit(atlas_queue_worker, ref, todo, done, altitude_m, both_signs, allow, compile)
                 for _ in range(n)]
-        for _ in range(len(controls)):
-            while True:
-                try:
-                    record(*done.get(timeout=0.2))
-                    break
-                except queue.Empty:
-                    failed = [f for f in futs if f.done() and f.exception() is not None]
-                    if failed:
-                        raise failed[0].exception()
+        try:
+            for _ in range(len(controls)):
+                record(*_next_result(done, futs))
+        except BaseException:
+            _stop_workers(todo, n)  # the other workers finish their current cell, not the whole queue
+            raise
         for f in futs:
             f.result()
+
+
+def _next_result(done, futs, poll_s=0.2):
+    """The next ``(key, cell)`` from ``done``; raises a worker's exception as soon as one failed."""
+    while True:
+        try:
+            return done.get(timeout=poll_s)
+        except queue.Empty:
+            failed = [f for f in futs if f.done() and f.exception() is not None]
+            if failed:
+                raise failed[0].exception() from None
+
+
+def _stop_workers(todo, n):
+    """Empty ``todo`` and leave one stop sign per worker."""
+    try:
+        while True:
+            todo.get_nowait()
+    except queue.Empty:
+        pass
+    for _ in range(n):
+        todo.put(None)
 
 
 def _run_batches(controls, executor, scheduler, workers, args, record):
