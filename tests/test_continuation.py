@@ -200,12 +200,13 @@ def test_one_call_corrector_equals_newton_steps_on_the_bordered_system(finder, f
     skipped once the bordered residual is below CORRECTOR_TOL: the same point as the steps taken
     one by one from Python, quadratic decrease of the norms; its tangent is the SVD null vector."""
     from spin_ocp.spin.continuation import _SCALE, _UNIT, _eval, _tangent
-    from spin_ocp.spin.trim import CORRECTOR_TOL
+    from spin_ocp.spin.trim import CORRECTOR_TOL, BufferedFunction
 
     br, k = flat_branch, 1
+    jac = BufferedFunction(finder.trimmer.jacobian_along)
     for i, h in ((len(br.mu) // 3, 0.03), (len(br.mu) // 2, 0.002)):
         w0 = np.append(br.z[i], br.mu[i]) / _SCALE
-        t = _tangent(_eval(finder, w0, U, ALT, k)[1])
+        t = _tangent(_eval(jac, w0, U, ALT, k)[1])
         wp = w0 + h * t
         w, res, J, norms, t_next = (np.asarray(a, float)
                                     for a in finder.trimmer.corrector(wp, t, U, ALT, _UNIT[k], _SCALE))
@@ -213,7 +214,7 @@ def test_one_call_corrector_equals_newton_steps_on_the_bordered_system(finder, f
         assert norms[0] > 1e-8 and norms[-1] < CORRECTOR_TOL and norms[1] < norms[0] ** 1.5
         wn, steps, python_norms = wp.copy(), 0, []
         for _ in range(len(norms)):
-            F, Jp = _eval(finder, wn, U, ALT, k)
+            F, Jp = _eval(jac, wn, U, ALT, k)
             G = np.append(F, t @ (wn - wp))
             python_norms.append(np.linalg.norm(G))
             if python_norms[-1] < CORRECTOR_TOL or steps == len(norms) - 1:
@@ -237,11 +238,12 @@ def test_branch_equals_a_plain_python_continuation(finder, flat_branch):
     ModeFinder.eigenvalues: the same points, eigenvalues, stability and turning points as
     continue_spin's one-call corrector (its tangent, its skipped steps, its buffered calls)."""
     from spin_ocp.spin.continuation import _SCALE, _eval, _tangent
-    from spin_ocp.spin.trim import CORRECTOR_TOL
+    from spin_ocp.spin.trim import CORRECTOR_TOL, BufferedFunction
 
     br, k = flat_branch, 1
+    jac = BufferedFunction(finder.trimmer.jacobian_along)
     W = np.column_stack([br.z, br.mu]) / _SCALE
-    t = _tangent(_eval(finder, W[0], U, ALT, k)[1])
+    t = _tangent(_eval(jac, W[0], U, ALT, k)[1])
     pts, dmu, h = [W[0]], [], 0.02
     t = t if t[6] > 0 else -t  # towards dr = 0
     dmu.append(t[6])
@@ -249,7 +251,7 @@ def test_branch_equals_a_plain_python_continuation(finder, flat_branch):
         wp = pts[-1] + h * t
         wn, ok = wp.copy(), False
         for it in range(12):
-            F, J = _eval(finder, wn, U, ALT, k)
+            F, J = _eval(jac, wn, U, ALT, k)
             G = np.append(F, t @ (wn - wp))
             if np.linalg.norm(G) < CORRECTOR_TOL:
                 ok = True

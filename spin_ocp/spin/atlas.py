@@ -70,17 +70,14 @@ def atlas_queue_worker(aircraft_ref, todo, done, altitude_m, both_signs=False, a
                        compile=None):
     """A local worker fed by queues: builds the model and mode finder once, then takes
     ``(key, (de, dr, da))`` items from ``todo`` until ``None`` and puts ``(key, cell)`` on
-    ``done`` after each cell (so progress moves per cell and the cells balance over the workers).
-    Returns the number of cells it ran."""
+    ``done`` after each cell (so progress moves per cell and the cells balance over the workers)."""
     model, finder, build_s = _model_and_finder(aircraft_ref, compile)
-    n = 0
     while (item := todo.get()) is not None:
         key, control = item
         cell = _one_cell(model, finder, control, altitude_m, both_signs, allow_outside_travel)
         cell["wall_time_s"] += build_s
-        build_s, n = 0.0, n + 1
+        build_s = 0.0  # the first cell of a worker carries the build
         done.put((key, cell))
-    return n
 
 
 def atlas_cell(aircraft_ref, de, dr, da, altitude_m, both_signs=False, allow_outside_travel=False):

@@ -70,13 +70,13 @@ class Branch:
                                    "thrust_N": float(self.u[3])}, "altitude_m": self.altitude_m, "stop_reason": self.stop_reason}
 
 
-def _eval(finder, ws, u, h, k, jac=None):
-    """(res(w), 6x7 Jacobian in scaled w) at scaled w = ``ws`` (``SpinTrimmer.jacobian_along``;
-    ``jac``: a :class:`~spin_ocp.spin.trim.BufferedFunction` of it to reuse, else one is made)."""
+def _eval(jac, ws, u, h, k):
+    """(res(w), 6x7 Jacobian in scaled w) at scaled w = ``ws``; ``jac``: a
+    :class:`~spin_ocp.spin.trim.BufferedFunction` of ``SpinTrimmer.jacobian_along`` (one per branch)."""
     w = ws * _SCALE
     uu = u.copy()
     uu[k] = w[6]
-    F, Jz, Jmu = (jac or BufferedFunction(finder.trimmer.jacobian_along))(w[:6], uu, h, _UNIT[k])
+    F, Jz, Jmu = jac(w[:6], uu, h, _UNIT[k])
     return F.copy(), np.column_stack([Jz.reshape(6, 6).T * _SCALE[:6], Jmu])
 
 
@@ -151,7 +151,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
                                "start from a mode of find_spin_modes")
     w = np.append(z0, mu0) / _SCALE
     jac = BufferedFunction(finder.trimmer.jacobian_along)
-    F, J = _eval(finder, w, u, altitude_m, k, jac)
+    F, J = _eval(jac, w, u, altitude_m, k)
     t = _tangent(J)
     direction = np.sign(mu_end - mu0) or 1.0
     if t[6] * direction < 0:
@@ -169,7 +169,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
         first = CORRECTOR_STEPS if ok or np.isfinite(wn).all() else 0
         wn = wn if first else wp.copy()
         for it in ([] if ok else range(first, 12)):  # on from the last iterate, one step per call
-            F, J = _eval(finder, wn, u, altitude_m, k, jac)  # at wn: reused below when wn is accepted
+            F, J = _eval(jac, wn, u, altitude_m, k)  # at wn: reused below when wn is accepted
             G = np.append(F, ts[-1] @ (wn - wp))
             if _norm(G) < CORRECTOR_TOL:
                 ok = True
@@ -180,7 +180,7 @@ def continue_spin(model, u, altitude_m, z0, param="dr", mu_end=0.0, step=0.02, m
             except np.linalg.LinAlgError:
                 break
         if not ok:
-            F, J = _eval(finder, wn, u, altitude_m, k, jac)
+            F, J = _eval(jac, wn, u, altitude_m, k)
             ok = np.linalg.norm(F) < 1e-10
         if not ok or _norm(wn - pts[-1]) > 3 * h:
             h /= 2

@@ -220,7 +220,7 @@ def phase1(model_or_aircraft, u, altitude_m, sign=None, n_alpha=173, n_omega=61)
 
     def pitch_excess_one(al, om):  # pitch_excess at one point, beta = 0 (floats)
         C = ev.scalar(0.0, al, om)
-        CL = C[0] * math.sin(al) - C[2] * math.cos(al)
+        CL = float(lift_drag(C, al, 0.0)[0])
         return C[4] - k.required_one(al, 0.0, om, k.sigma_one(CL, om))[1]
 
     A, W = np.meshgrid(alphas, oms, indexing="ij")
