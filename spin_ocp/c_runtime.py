@@ -102,7 +102,7 @@ LOOP_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_in
 }
 """
 
-VERSION = "tensor_ttv loops 1"  #: part of the cache key of compiled code (a new version compiles anew)
+VERSION = "tensor_ttv loops 1, hot helpers O3"  #: part of the cache key of compiled code (a new version compiles anew)
 MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
 
 
@@ -110,6 +110,32 @@ def _recursive_fallback() -> str:
     """CasADi's routine under its own name, for tables beyond :data:`MAX_DIM` axes."""
     body = RECURSIVE_TTV.replace("void casadi_tensor_ttv(", "static void spin_ocp_tensor_ttv_recursive(", 1)
     return body.replace("      casadi_tensor_ttv(ret, dim-1,", "      spin_ocp_tensor_ttv_recursive(ret, dim-1,")
+
+
+#: runtime helpers where the compiled NLPs spend most of their time (a profile of the N = 100
+#: recovery: the B-spline contraction and basis, and the dense products of the spline derivatives
+#: with the AD seeds); compiled at -O3 inside otherwise -O1 code, where GCC allows it
+HOT_HELPERS = ("casadi_tensor_ttv", "casadi_mtimes_dense", "casadi_nd_boor_eval", "casadi_de_boor")
+HOT_MACRO = """#if defined(__GNUC__) && !defined(__clang__)
+#define SPIN_OCP_HOT __attribute__((optimize("O3")))
+#else
+#define SPIN_OCP_HOT
+#endif
+"""
+
+
+def with_hot_helpers(c_text: str) -> str:
+    """``c_text`` with the definitions of :data:`HOT_HELPERS` marked ``SPIN_OCP_HOT`` (-O3 under
+    GCC, nothing elsewhere): the same arithmetic, vectorised. The mark sits on its own line, so
+    the helpers stay recognisable to :func:`spin_ocp.compile_cache.split_code`."""
+    import re
+
+    pattern = re.compile(r"^(void (?:%s)\()" % "|".join(HOT_HELPERS), re.MULTILINE)
+    marked, n = pattern.subn(r"SPIN_OCP_HOT\n\1", c_text)
+    if n == 0:
+        return c_text
+    at = marked.find("SPIN_OCP_HOT\n")
+    return marked[:at] + HOT_MACRO + marked[at:]
 
 
 def with_loop_contraction(c_text: str) -> tuple[str, bool]:

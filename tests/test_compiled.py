@@ -386,6 +386,31 @@ def test_loop_contraction_leaves_other_text_alone():
     assert with_loop_contraction("int f(void);\n" + other) == ("int f(void);\n" + other, False)
 
 
+@needs_cc
+def test_hot_helpers_marked_and_bit_for_bit(tmp_path):
+    """The B-spline and dense-product helpers are marked -O3 (their definitions only, the macro
+    once); the marked library gives exactly the unmarked one's value, Jacobian and Hessian, and
+    a later translation unit of split_code still holds its own static copies of the helpers."""
+    from spin_ocp.c_runtime import HOT_HELPERS, with_hot_helpers, with_loop_contraction
+
+    rng = np.random.default_rng(7)
+    gen = ca.CodeGenerator("tab", {})
+    gen.add(_spline_function(rng, (3, 4, 5, 4, 3), 6))
+    text = with_loop_contraction(gen.dump())[0]
+    hot = with_hot_helpers(text)
+    assert hot.count("#define SPIN_OCP_HOT") == 2  # GCC's and the empty one, once
+    marked = [h for h in HOT_HELPERS if f"SPIN_OCP_HOT\nvoid {h}(" in hot]
+    assert set(marked) == {h for h in HOT_HELPERS if f"\nvoid {h}(" in text} and "casadi_tensor_ttv" in marked
+    assert with_hot_helpers("int f(void);\n") == "int f(void);\n"
+    ref, new = _shared_library(text, tmp_path, "ref"), _shared_library(hot, tmp_path, "hot")
+    for _ in range(100):
+        x, w = rng.uniform(-1.0, 1.0, 5), rng.normal(size=6)
+        for a, b in zip(ref(x, w), new(x, w)):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
+    units = cc.split_code(hot, parts=2, min_bytes=0)
+    assert len(units) == 2 and "SPIN_OCP_HOT\nstatic void casadi_tensor_ttv(" in units[1]
+
+
 def test_constant_tables_assemble_to_the_same_doubles():
     """The tables' decimal literals become raw doubles, each the correctly rounded value of its
     literal (what a C compiler makes of it), in order, one symbol per table."""
