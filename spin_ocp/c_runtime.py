@@ -17,6 +17,8 @@ against (:data:`RECURSIVE_TTV`); any other text is left as CasADi wrote it.
 
 from __future__ import annotations
 
+import re
+
 #: CasADi's recursive routine (casadi 3.8), as it appears in the generated C
 RECURSIVE_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_int n_dims,
     const casadi_real* all_w, const casadi_int* w_offset,
@@ -128,9 +130,8 @@ def with_hot_helpers(c_text: str) -> str:
     """``c_text`` with the definitions of :data:`HOT_HELPERS` marked ``SPIN_OCP_HOT`` (-O3 under
     GCC, nothing elsewhere): the same arithmetic, vectorised. The mark sits on its own line, so
     the helpers stay recognisable to :func:`spin_ocp.compile_cache.split_code`."""
-    import re
-
-    pattern = re.compile(r"^(void (?:%s)\()" % "|".join(HOT_HELPERS), re.MULTILINE)
+    names = "|".join(HOT_HELPERS)
+    pattern = re.compile(rf"^(void (?:{names})\()", re.MULTILINE)
     marked, n = pattern.subn(r"SPIN_OCP_HOT\n\1", c_text)
     if n == 0:
         return c_text
