@@ -1,4 +1,5 @@
-"""A loop form of CasADi's B-spline contraction for the generated C of the compiled NLPs.
+"""Edits to the runtime helpers in the generated C of the compiled NLPs: the B-spline contraction
+as loops, and the hot helpers at -O3. Both keep the arithmetic, so results are bit for bit the same.
 
 Every B-spline table of spin_ocp evaluates, in CasADi's generated C, through the runtime routine
 ``casadi_tensor_ttv``: the contraction of the local (degree + 1)^d block of coefficients with
@@ -13,6 +14,9 @@ bit-for-bit those of CasADi's routine; only the calls are gone.
 The routine keeps CasADi's name and signature, so :func:`spin_ocp.compile_cache.split_code`
 treats it like every other runtime helper. The replacement applies only to the exact routine text of the CasADi versions it was checked
 against (:data:`RECURSIVE_TTV`); any other text is left as CasADi wrote it.
+
+:func:`with_hot_helpers` marks the definitions of the helpers where the compiled recovery spends
+most of its time (:data:`HOT_HELPERS`) for -O3 under GCC, inside code compiled at -O1.
 """
 
 from __future__ import annotations
