@@ -51,6 +51,9 @@ def _digest(folder):
     ({"rudder_tau": (0.7, 0.5)}, "rudder_tau"),
     ({"rudder_tau": (math.nan, 0.5)}, "rudder_tau"),
     ({}, "no parameters"),
+    # no rigid body anywhere in the box (Izz above Ixx + Iyy at their largest)
+    ({"Izz_kgm2": (12000.0, 13000.0), "Ixx_kgm2": (2500.0, 3000.0)}, "Izz_kgm2"),
+    ({"Ixx_kgm2": (-10.0, 3000.0)}, "Ixx_kgm2"),
 ])
 def test_bad_requests_are_refused_naming_the_problem(tmp_path, bounds, needle):
     calls = []
@@ -250,15 +253,57 @@ def test_tunnel_grid_comes_from_calibration_toml(tmp_path):
             alpha_grid_for(tmp_path)
 
 
-def test_install_writes_the_cg_into_aircraft_toml(tmp_path):
+def test_install_writes_the_cg_and_inertias_into_aircraft_toml(tmp_path):
     import tomllib
 
+    cal = tmp_path / "calibration.toml"
+    search.write_calibration_toml(cal, {"cg_frac_cbar": 0.41, "Ixx_kgm2": 2700.0, "Izz_kgm2": 9000.0},
+                                  {"seed": 1, "bounds": {}})
+    mass = search.parameters_mass(cal)
+    assert mass == {"xcg_cbar": 0.41, "Ixx_kgm2": 2700.0, "Iyy_kgm2": 6500.0, "Izz_kgm2": 9000.0}
     toml = tmp_path / "aircraft.toml"
     shutil.copyfile(SHIPPED / "aircraft.toml", toml)
-    search.set_aircraft_cg(toml, 0.41)
+    search.set_aircraft_mass(toml, mass)
     cfg = tomllib.loads(toml.read_text())
-    assert cfg["mass"]["xcg_cbar"] == 0.41
-    assert cfg["geometry"] == tomllib.loads((SHIPPED / "aircraft.toml").read_text())["geometry"]
+    shipped = tomllib.loads((SHIPPED / "aircraft.toml").read_text())
+    assert {k: cfg["mass"][k] for k in mass} == mass
+    assert cfg["mass"]["mass_kg"] == shipped["mass"]["mass_kg"] and cfg["geometry"] == shipped["geometry"]
     toml.write_text("[mass]\nmass_kg = 1.0\n")
     with pytest.raises(CalibrationError, match="xcg_cbar"):
-        search.set_aircraft_cg(toml, 0.41)
+        search.set_aircraft_mass(toml, mass)
+    # a set no rigid body can have is refused before install touches anything
+    folder = tmp_path / "wamira_like"
+    shutil.copytree(SHIPPED, folder)
+    before = _digest(folder)
+    search.write_calibration_toml(cal, {"Izz_kgm2": 10000.0}, {"seed": 1, "bounds": {}})
+    with pytest.raises(CalibrationError, match="Izz 10000 kg m\\^2 exceeds"):
+        search.install(cal, folder)
+    assert _digest(folder) == before
+
+
+def test_inertias_reach_the_flight_model_and_an_unphysical_set_is_rejected_unflown(monkeypatch):
+    from spin_ocp.synthetic import targets
+    from spin_ocp.synthetic.strip_model import StripParameters
+
+    p = StripParameters().replace(Ixx_kgm2=2600.0, Iyy_kgm2=6000.0, Izz_kgm2=8400.0)
+    ac = targets.table_aircraft(p, alpha_deg=(0, 30, 60, 90))
+    assert (ac.mass.Ixx, ac.mass.Iyy, ac.mass.Izz, ac.mass.xcg_cbar) == (2600.0, 6000.0, 8400.0, p.cg_frac_cbar)
+    assert p.inertia_problem() is None
+    bad = p.replace(Izz_kgm2=9000.0)
+    assert "Izz" in bad.inertia_problem()
+    monkeypatch.setattr(targets, "table_aircraft", lambda *a, **k: pytest.fail("built tables for it"))
+    r = targets.evaluate(bad, hard=False)
+    assert r["rejected"] and r["objective"] >= targets.REJECTED
+    assert all(t["violation"] > 0 for t in r["targets"].values())
+    assert "Izz" in r["details"]["inertia.error"]
+
+
+def test_recorded_candidate_sets_are_valid_calibrations():
+    """Every candidate set kept beside the shipped tables (MODEL.md sections 10-14) can start a search:
+    known parameters, finite values, a valid tunnel grid, moments of inertia a rigid body can have."""
+    files = sorted(SHIPPED.glob("calibration_candidate*.toml"))
+    assert files
+    for f in files:
+        values, _ = read_calibration(f)
+        search.read_tunnel(f)
+        assert search.params_from_values(values).inertia_problem() is None, f.name

@@ -30,8 +30,8 @@ def add_parser(subparsers):
                         "refinement from --start")
     c.add_argument("--param", action="append", default=[], metavar="NAME=LO:HI",
                    help="search this parameter in [LO, HI] (repeatable; replaces the default space; "
-                        "angles as NAME_deg in degrees); the search starts from the aircraft's "
-                        "calibration.toml")
+                        "angles as NAME_deg in degrees; the moments of inertia as Ixx_kgm2, Iyy_kgm2, "
+                        "Izz_kgm2 in kg m^2); the search starts from the aircraft's calibration.toml")
     c.add_argument("--start", metavar="FILE", help="calibration.toml whose [parameters] start the search "
                    "(default: the aircraft's own calibration.toml)")
     c.add_argument("--tunnel-grid", choices=("fine", "report"), default="fine",

@@ -80,7 +80,8 @@ class CalibrationError(SpinOcpError):
 
 #: fields fixed by aircraft.toml (reference geometry) or by the discretisation: not searchable.
 #: The c.g. (``cg_frac_cbar``) is searchable: it moves the airframe relative to the c.g. (strip_model.CG_REF_FRAC)
-#: and an installed set writes it to aircraft.toml's ``xcg_cbar``
+#: and an installed set writes it to aircraft.toml's ``xcg_cbar``; so are the moments of inertia
+#: (``Ixx_kgm2``, ``Iyy_kgm2``, ``Izz_kgm2``: not in the tables, written to aircraft.toml's [mass])
 NOT_SEARCHABLE = ("S_m2", "b_m", "cbar_ref_m")
 
 
@@ -137,6 +138,25 @@ def check_bands(bands):
             if lo > hi:
                 raise CalibrationError(f"target '{group}.{name}' band is inverted: [{lo}, {hi}]")
     return bands
+
+
+INERTIAS = ("Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2")
+
+
+def check_inertia_bounds(bounds, start):
+    """Refuse search bounds in which no set of moments of inertia is a rigid body's (each at most
+    the sum of the other two; the inertias not searched keep ``start``'s values)."""
+    if not any(n in bounds for n in INERTIAS):
+        return
+    lo = {n: bounds[n][0] if n in bounds else getattr(start, n) for n in INERTIAS}
+    hi = {n: bounds[n][1] if n in bounds else getattr(start, n) for n in INERTIAS}
+    for n in INERTIAS:
+        others = [m for m in INERTIAS if m != n]
+        if lo[n] <= 0.0 or lo[n] > hi[others[0]] + hi[others[1]]:
+            raise CalibrationError(
+                f"no rigid body in these bounds: {n} >= {lo[n]:g} kg m^2 but {others[0]} + {others[1]} "
+                f"<= {hi[others[0]] + hi[others[1]]:g}; each moment of inertia must be positive and at "
+                "most the sum of the other two")
 
 
 def params_from_values(values, base=None):
@@ -273,6 +293,8 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     fixed = dict(fixed or {})
     for n in fixed:
         _field_of(n)
+    start = params_from_values(fixed) if start is None else start
+    check_inertia_bounds(bounds, start.replace(**dict(to_model_value(n, v) for n, v in fixed.items())))
     if not (isinstance(budget, int) and budget >= 1):
         raise CalibrationError(f"budget must be a positive whole number of evaluations, got {budget!r}")
     from .targets import GLIDE_BANDS, GLIDE_LATERAL_BANDS, MANOEUVRE_BANDS, TABLE1_BANDS
@@ -294,7 +316,6 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     bar = _progress(budget, "calibrate") if show_progress else None
     t0 = time.perf_counter()
 
-    start = params_from_values(fixed) if start is None else start
     # parameters not searched keep the start's values: record every field where it differs from
     # the StripParameters defaults, so calibration.toml is complete
     defaults = StripParameters()
@@ -363,20 +384,32 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     return report
 
 
-def parameters_cg(calibration_toml):
-    """The c.g. (fraction of the MAC) of a calibration.toml's parameter set."""
-    return params_from_values(read_calibration(calibration_toml)[0]).cg_frac_cbar
+#: aircraft.toml [mass] key -> StripParameters field: what an installed set writes there
+MASS_KEYS = {"xcg_cbar": "cg_frac_cbar", "Ixx_kgm2": "Ixx_kgm2", "Iyy_kgm2": "Iyy_kgm2", "Izz_kgm2": "Izz_kgm2"}
 
 
-def set_aircraft_cg(aircraft_toml, xcg_cbar):
-    """Write ``xcg_cbar`` into the [mass] table of an aircraft.toml (the line is rewritten in place,
-    the rest of the file kept): the flight model's c.g. must be the tables' moment reference."""
+def parameters_mass(calibration_toml):
+    """The c.g. (fraction of the MAC) and moments of inertia (kg m^2) of a calibration.toml's
+    parameter set, as aircraft.toml [mass] keys; refused if no rigid body has those inertias."""
+    params = params_from_values(read_calibration(calibration_toml)[0])
+    problem = params.inertia_problem()
+    if problem is not None:
+        raise CalibrationError(f"{calibration_toml}: {problem}")
+    return {key: getattr(params, field) for key, field in MASS_KEYS.items()}
+
+
+def set_aircraft_mass(aircraft_toml, values):
+    """Write ``values`` ({[mass] key: number}) into the [mass] table of an aircraft.toml (each line
+    rewritten in place, the rest of the file kept): the flight model's c.g. must be the tables'
+    moment reference, and its inertias the calibrated ones."""
     import re
 
     path = Path(aircraft_toml)
-    text, n = re.subn(r"(?m)^xcg_cbar\s*=.*$", f"xcg_cbar = {float(xcg_cbar)!r}", path.read_text())
-    if n != 1:
-        raise CalibrationError(f"{path}: expected one 'xcg_cbar = ...' line in [mass], found {n}")
+    text = path.read_text()
+    for key, value in values.items():
+        text, n = re.subn(rf"(?m)^{re.escape(key)}\s*=.*$", f"{key} = {float(value)!r}", text)
+        if n != 1:
+            raise CalibrationError(f"{path}: expected one '{key} = ...' line in [mass], found {n}")
     path.write_text(text)
 
 
@@ -388,13 +421,13 @@ def install(calibration_toml, aircraft_folder=None, progress=print):
     from ..aircraft import resolve_folder
 
     folder = resolve_folder(aircraft_folder or "wamira_like")
-    read_calibration(calibration_toml)  # validate before touching anything
+    parameters_mass(calibration_toml)  # validate before touching anything
     staging = Path(tempfile.mkdtemp(prefix=".calibrate-", dir=folder.parent))
     try:
         stage = staging / folder.name
         shutil.copytree(folder, stage, ignore=shutil.ignore_patterns("raw", "processed", ".raw-*"))
         shutil.copyfile(calibration_toml, stage / CALIBRATION_FILE)
-        set_aircraft_cg(stage / "aircraft.toml", parameters_cg(calibration_toml))
+        set_aircraft_mass(stage / "aircraft.toml", parameters_mass(calibration_toml))
         build_tables(stage, force=True, progress=progress)
         for part in ("raw", "processed"):
             old = folder / part

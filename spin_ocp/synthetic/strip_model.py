@@ -54,7 +54,8 @@ CG_REF_FRAC = 0.32
 
 @dataclass(frozen=True)
 class StripParameters:
-    """Every geometric and aerodynamic parameter of the strip model (SI units, radians).
+    """Every geometric and aerodynamic parameter of the strip model (SI units, radians), and the
+    synthetic aircraft's moments of inertia.
 
     Lengths in m, areas in m^2, angles in rad, slopes per rad, coefficients
     dimensionless. Positions are body axes relative to the c.g. (x fwd, y stbd, z down).
@@ -154,6 +155,14 @@ class StripParameters:
     asym_Cl: float = -0.0055           # TUNED: glide aileron -1.9 deg
     asym_Cn: float = -0.0019           # TUNED: glide rudder +1.8 deg
 
+    # --- moments of inertia about the c.g., body axes (kg m^2) ------------------------
+    # not used by the strip model (the tables do not depend on them): they belong to the same
+    # synthetic aircraft, so a calibration can search them, and an installed set writes them
+    # with the c.g. to aircraft.toml (MODEL.md section 5 argues the estimates)
+    Ixx_kgm2: float = 3000.0
+    Iyy_kgm2: float = 6500.0
+    Izz_kgm2: float = 9500.0
+
     @property
     def root_chord_m(self) -> float:
         return 2.0 * self.S_m2 / (self.b_m * (1.0 + self.taper))
@@ -177,6 +186,18 @@ class StripParameters:
     def symmetric(self) -> "StripParameters":
         """The same aircraft with the asymmetries (increments and wing rigging) set to zero."""
         return self.replace(asym_Cy=0.0, asym_Cl=0.0, asym_Cn=0.0, wing_rig_asym_rad=0.0)
+
+    def inertia_problem(self) -> str | None:
+        """Why the moments of inertia cannot be a rigid body's (positive, each at most the sum of
+        the other two), or None if they can."""
+        ix, iy, iz = self.Ixx_kgm2, self.Iyy_kgm2, self.Izz_kgm2
+        if min(ix, iy, iz) <= 0.0:
+            return f"moments of inertia must be positive, got Ixx {ix:g}, Iyy {iy:g}, Izz {iz:g} kg m^2"
+        for name, a, rest in (("Ixx", ix, iy + iz), ("Iyy", iy, ix + iz), ("Izz", iz, ix + iy)):
+            if a > rest * (1.0 + 1e-12):
+                return (f"{name} {a:g} kg m^2 exceeds the sum of the other two ({rest:g}): no rigid body "
+                        "has these moments of inertia; lower it or raise the others")
+        return None
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}

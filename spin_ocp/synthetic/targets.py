@@ -152,8 +152,8 @@ def table_aircraft(params, base="wamira_like", alpha_deg=None):
     """An :class:`~spin_ocp.aircraft.Aircraft` whose tables are the strip model ``params`` run
     through the synthetic tunnel and the report's processing (in a temporary folder; nothing is
     written to the shipped tables). ``alpha_deg``: the tunnel's alpha grid (default: the synthetic
-    tunnel's, ``wamira_like.default_alpha_grid()``). Mass, geometry and limits are those of ``base``, the c.g.
-    (``xcg_cbar``) that of ``params``."""
+    tunnel's, ``wamira_like.default_alpha_grid()``). Mass, geometry and limits are those of ``base``; the c.g.
+    (``xcg_cbar``) and the moments of inertia are those of ``params``."""
     from ..aerodata.processing import process
     from ..aircraft import load_aircraft
     from .wamira_like import write_raw_runs
@@ -162,7 +162,8 @@ def table_aircraft(params, base="wamira_like", alpha_deg=None):
     with tempfile.TemporaryDirectory(prefix="spin-ocp-cal-") as d:
         write_raw_runs(Path(d), params, alpha_deg=alpha_deg)
         db, _ = process(Path(d))
-    ac = dataclasses.replace(ac, mass=dataclasses.replace(ac.mass, xcg_cbar=params.cg_frac_cbar))
+    ac = dataclasses.replace(ac, mass=dataclasses.replace(
+        ac.mass, xcg_cbar=params.cg_frac_cbar, Ixx=params.Ixx_kgm2, Iyy=params.Iyy_kgm2, Izz=params.Izz_kgm2))
     ac.__dict__["database"] = db  # the cached_property slot: this instance flies these tables
     return ac
 
@@ -235,13 +236,23 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=No
     glide trim, Table-1 modes, then the manoeuvre starboard and port. With ``hard`` a set missing a
     :data:`HARD_TARGETS` band is rejected there (objective :data:`REJECTED` + the hard violations
     squared; the manoeuvre targets count as failed). Otherwise the objective is the sum of squared
-    violations (band widths). ``rtol`` overrides the manoeuvre's integration tolerance; with
+    violations (band widths). Moments of inertia no rigid body can have
+    (:meth:`StripParameters.inertia_problem`) are rejected before anything is built, whatever ``hard``. ``rtol`` overrides the manoeuvre's integration tolerance; with
     ``early_stop`` a starboard manoeuvre that never reaches alpha 40 deg skips the port flight.
     """
     from ..dynamics import SpinModel
     from ..errors import SpinOcpError
 
     t0 = time.perf_counter()
+    unphysical = params.inertia_problem() if aircraft is None else None
+    if unphysical is not None:  # no rigid body: rejected unflown, every target failed
+        failed = {}
+        for bands, prefix in ((GLIDE_BANDS, "glide."), (GLIDE_LATERAL_BANDS, "glide."),
+                              (TABLE1_BANDS, "table1."), (MANOEUVRE_BANDS, "stbd."), (MANOEUVRE_BANDS, "port.")):
+            failed.update(_score({}, bands, prefix))
+        return {"objective": REJECTED + float(sum(failed[k]["violation"] ** 2 for k in HARD_TARGETS)),
+                "targets": failed, "details": {"inertia.error": unphysical}, "rejected": True,
+                "wall_time_s": time.perf_counter() - t0}
     ac = table_aircraft(params, base, alpha_deg=alpha_deg) if aircraft is None else aircraft
     model = SpinModel(ac)
     targets, details = {}, {}

@@ -79,9 +79,9 @@ def mass_properties() -> dict:
     p = default_parameters()
     return {
         "mass_kg": 2200.0,
-        "Ixx_kgm2": 3000.0,
-        "Iyy_kgm2": 6500.0,
-        "Izz_kgm2": 9500.0,
+        "Ixx_kgm2": p.Ixx_kgm2,
+        "Iyy_kgm2": p.Iyy_kgm2,
+        "Izz_kgm2": p.Izz_kgm2,
         "Ixz_kgm2": 0.0,
         "S_m2": p.S_m2,
         "b_m": p.b_m,
