@@ -236,9 +236,10 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=No
     glide trim, Table-1 modes, then the manoeuvre starboard and port. With ``hard`` a set missing a
     :data:`HARD_TARGETS` band is rejected there (objective :data:`REJECTED` + the hard violations
     squared; the manoeuvre targets count as failed). Otherwise the objective is the sum of squared
-    violations (band widths). Moments of inertia no rigid body can have
-    (:meth:`StripParameters.inertia_problem`) are rejected before anything is built, whatever ``hard``. ``rtol`` overrides the manoeuvre's integration tolerance; with
+    violations (band widths). ``rtol`` overrides the manoeuvre's integration tolerance; with
     ``early_stop`` a starboard manoeuvre that never reaches alpha 40 deg skips the port flight.
+    Moments of inertia in ``params`` that no rigid body has (:meth:`StripParameters.inertia_problem`)
+    are rejected before anything is built, whatever ``hard`` (a given ``aircraft`` keeps its own).
     """
     from ..dynamics import SpinModel
     from ..errors import SpinOcpError
