@@ -63,6 +63,16 @@ def test_bad_requests_are_refused_naming_the_problem(tmp_path, bounds, needle):
     assert calls == []  # refused before any evaluation
 
 
+def test_inertia_bounds_with_some_rigid_body_are_accepted():
+    """A box is refused only if no point in it is a rigid body: Ixx 2 400-3 400 with Izz 8 000-12 000
+    holds rigid bodies (Izz 8 000 <= Ixx + Iyy) although its corner Ixx 2 400, Izz 12 000 is none."""
+    from spin_ocp.synthetic.strip_model import StripParameters
+
+    search.check_inertia_bounds({"Ixx_kgm2": (2400.0, 3400.0), "Izz_kgm2": (8000.0, 12000.0)}, StripParameters())
+    with pytest.raises(CalibrationError, match="Izz_kgm2 >= 12000"):
+        search.check_inertia_bounds({"Izz_kgm2": (12000.0, 13000.0)}, StripParameters())
+
+
 def test_nan_target_is_refused():
     with pytest.raises(CalibrationError, match="table1.alpha_deg"):
         search.check_bands({"table1": {"alpha_deg": (math.nan, 52.0)}})

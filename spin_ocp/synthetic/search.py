@@ -140,12 +140,13 @@ def check_bands(bands):
     return bands
 
 
-INERTIAS = ("Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2")
+INERTIAS = ("Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2")  #: the searchable moments of inertia (kg m^2)
 
 
 def check_inertia_bounds(bounds, start):
-    """Refuse search bounds in which no set of moments of inertia is a rigid body's (each at most
-    the sum of the other two; the inertias not searched keep ``start``'s values)."""
+    """Refuse search bounds in which no set of moments of inertia is a rigid body's: each moment
+    at its lowest must be positive and at most the sum of the other two at their highest (the
+    inertias not searched keep ``start``'s values)."""
     if not any(n in bounds for n in INERTIAS):
         return
     lo = {n: bounds[n][0] if n in bounds else getattr(start, n) for n in INERTIAS}
@@ -385,7 +386,7 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
 
 
 #: aircraft.toml [mass] key -> StripParameters field: what an installed set writes there
-MASS_KEYS = {"xcg_cbar": "cg_frac_cbar", "Ixx_kgm2": "Ixx_kgm2", "Iyy_kgm2": "Iyy_kgm2", "Izz_kgm2": "Izz_kgm2"}
+MASS_KEYS = {"xcg_cbar": "cg_frac_cbar", **{n: n for n in INERTIAS}}
 
 
 def parameters_mass(calibration_toml):
