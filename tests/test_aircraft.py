@@ -43,7 +43,7 @@ def copy_dir(tmp_path):
 
 
 @pytest.mark.parametrize("old,new,message", [
-    ("Ixx_kgm2 = 3000.0", "Ixx_kgm2 = 30000.0", "inertia tensor is not physical"),
+    ("Ixx_kgm2 = ", "Ixx_kgm2 = 30000.0  # instead of ", "inertia tensor is not physical"),
     ("b_m = 11.0", "b_m = -11.0", "'b_m' must be positive"),
     ("[thrust]", "colour = 'red'\n[thrust]", r"unknown key\(s\) \['colour'\]"),
     ("de_deg = [-25.0, 23.0]", "de_deg = [5.0, 23.0]", "must be \\[min, max\\] with min < 0 < max"),

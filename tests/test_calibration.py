@@ -321,9 +321,9 @@ def test_recorded_candidate_sets_are_valid_calibrations():
 
 def test_a_smaller_yaw_roll_inertia_difference_spins_faster():
     """The flat spin's pitch balance (report eq. 9) makes Omega*^2 proportional to the aerodynamic
-    pitching moment over (Iz - Ix): the same tables with Iz - Ix lowered from 6 500 to 5 000 kg m^2
-    spin faster, by close to sqrt(6500 / 5000) = 1.14 (measured 1.133: the mode's alpha, and so its
-    Cm, moves a little)."""
+    pitching moment over (Iz - Ix): the same tables with Iz - Ix lowered to 0.77 of the shipped
+    value spin faster, by close to sqrt(1 / 0.77) = 1.14 (the mode's alpha, and so its Cm, moves a
+    little)."""
     import dataclasses
 
     from spin_ocp.aircraft import load_aircraft
@@ -331,8 +331,9 @@ def test_a_smaller_yaw_roll_inertia_difference_spins_faster():
     from spin_ocp.synthetic import targets
 
     ac = load_aircraft("wamira_like")
-    low = dataclasses.replace(ac, mass=dataclasses.replace(ac.mass, Izz=ac.mass.Ixx + 5000.0))
+    diff = ac.mass.Izz - ac.mass.Ixx
+    low = dataclasses.replace(ac, mass=dataclasses.replace(ac.mass, Izz=ac.mass.Ixx + 0.77 * diff))
     low.__dict__["database"] = ac.database
     base, fast = (targets.table1_values(SpinModel(a)) for a in (ac, low))
-    assert fast["omega_star"] / base["omega_star"] == pytest.approx(math.sqrt(6500.0 / 5000.0), rel=0.03)
+    assert fast["omega_star"] / base["omega_star"] == pytest.approx(math.sqrt(1 / 0.77), rel=0.03)
     assert abs(fast["alpha_deg"] - base["alpha_deg"]) < 5.0

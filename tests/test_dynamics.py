@@ -118,10 +118,7 @@ def symmetric_model(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("sym_aircraft")
     shutil.copy(REPO / "tables" / "wamira_like" / "aircraft.toml", root / "aircraft.toml")
-    params = wl.default_parameters()
-    names = [f.name for f in dataclasses.fields(params) if f.name.startswith("asym_")]
-    assert {"asym_Cl", "asym_Cn", "asym_Cy"} <= set(names)
-    params = dataclasses.replace(params, **{n: 0.0 for n in names})
+    params = wl.default_parameters().symmetric()  # no constant offsets, no wing rigging asymmetry
     with np.errstate(invalid="ignore"):  # the strip model evaluates both branches of np.where
         wl.write_raw_runs(root / "raw", params)
     db, _ = process(root / "raw")

@@ -55,13 +55,13 @@ def test_manoeuvre_physics(run):
     assert s["recovered"] and s["recovery_time_s"] < 8.0
     assert s["altitude_lost_m"] > 1000.0
     assert s["min_gamma_deg"] < -45.0
-    # pulled out of the dive: after the anti-spin rudder the flight path comes back above level
-    # (afterwards the uncontrolled glide trim flies a phugoid, so the last sample may be diving)
+    # pulled out of the dive: after the anti-spin rudder the near-vertical flight path comes back
+    # to within 15 deg of level (the report: "rounds out to almost level flight")
     out = run[0]
     header = (out / "time_history.csv").read_text().splitlines()[0].split(",")
     data = np.loadtxt(out / "time_history.csv", delimiter=",", skiprows=1)
     after = data[:, header.index("t_s")] > s["anti_spin_time_s"]
-    assert data[after, header.index("gamma_deg")].max() > 0.0
+    assert data[after, header.index("gamma_deg")].max() > -15.0
     assert data[:, header.index("altitude_m")].min() > 0.0  # above ground throughout
     assert 120.0 < s["peak_speed_kt"] < 280.0
     # the entry window starts at the first timed event (full up elevator at 5 s in the file)

@@ -142,13 +142,15 @@ def _quiet(fn, *a, **kw):
 
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory):
-    """(params, db, report, full_grid) for the default and the asymmetry-free parameters."""
+    """(params, db, report, full_grid, asym names) for the shipped parameters ("default"), the same
+    without any asymmetry ("sym"), with only the shipped constant offsets asym_* ("const": the wing
+    rigging asymmetry removed), and with deliberately visible constant offsets only ("asym")."""
     out = {}
     p0 = wl.default_parameters()
     names = [f.name for f in dataclasses.fields(p0) if f.name.startswith("asym_")]
-    # "asym": a deliberately visible asymmetry, whatever the calibrated default is
-    cases = (("default", p0), ("sym", dataclasses.replace(p0, **{n: 0.0 for n in names})),
-             ("asym", dataclasses.replace(p0, **dict(zip(names, (0.004, -0.002, 0.003))))))
+    sym = p0.symmetric()
+    cases = (("default", p0), ("sym", sym), ("const", dataclasses.replace(p0, wing_rig_asym_rad=0.0)),
+             ("asym", dataclasses.replace(sym, **dict(zip(names, (0.004, -0.002, 0.003))))))
     for tag, p in cases:
         d = tmp_path_factory.mktemp(f"raw_{tag}")
         _quiet(wl.write_raw_runs, d, params=p)
@@ -157,16 +159,17 @@ def synthetic(tmp_path_factory):
     return out
 
 
-# Measured with the strip model as of this writing (asym_Cl = -0.0056, asym_Cn = -0.0019), base
-# (da = 0) vs full_grid, max |error| over (de, dr, alpha, Omega*) at beta <= 0:
-#     Cx 1.2e-2, Cy 7.5e-3, Cz 4.6e-2, Cl 1.6e-2, Cm 5.4e-3, Cn 5.4e-3
+# Measured with the shipped strip-model parameters (v5: asym_Cl = -0.0018, asym_Cn = -0.0010, wing
+# rigging asymmetry 0.91 deg), base (da = 0) vs full_grid, max |error| over (de, dr, alpha, Omega*):
+#     beta <= 0:  Cx 1.4e-2, Cy 1.2e-2, Cz 5.8e-2, Cl 2.1e-2, Cm 1.2e-2, Cn 5.4e-3
+#     beta = +10: Cx 2.2e-2, Cy 2.7e-2, Cz 9.1e-2, Cl 4.1e-2, Cm 1.8e-2, Cn 7.0e-3
 # and only in the two reconstructed configurations (23, -25), (-25, 25) at beta = -10 (the
 # measured ones match to file rounding, ~1e-9). That is the report's own assumption failing:
 # dC(da) is taken at beta = 0 (and averaged over (de, dr)), and the model's aileron increment
-# changes with beta. Bound = about 2x the measured error per coefficient.
-# At beta = +10 the blocks are mirror images, which drop the asymmetry: their lateral
-# coefficients are off by a further 2 |asym_C| (measured Cl 2.7e-2 = 1.6e-2 + 2 x 0.0056).
-BASE_TOL = {"Cx": 0.025, "Cy": 0.015, "Cz": 0.1, "Cl": 0.035, "Cm": 0.011, "Cn": 0.011}
+# changes with beta. At beta = +10 the blocks are mirror images, which drop the asymmetries (the
+# rigging's too, which is not a constant offset). Bounds = about 2x the measured error.
+BASE_TOL = {"Cx": 0.03, "Cy": 0.025, "Cz": 0.12, "Cl": 0.045, "Cm": 0.025, "Cn": 0.011}
+MIRRORED_TOL = {"Cx": 0.045, "Cy": 0.055, "Cz": 0.18, "Cl": 0.085, "Cm": 0.035, "Cn": 0.015}
 # aileron increments at beta = 0 vs full_grid[da] - full_grid[0] for each (de, dr): measured
 # 8e-10 (the model's beta = 0 increment does not depend on de, dr); bound with room for modest
 # coupling, still well below the increments themselves (Cz up to 0.15, Cl up to 0.1).
@@ -175,12 +178,12 @@ FILE_ROUNDING = 1e-8  # files carry 10 significant digits; coefficients are O(1)
 
 
 def test_processing_reproduces_full_grid(synthetic):
-    p, db, rep, G, _ = synthetic["default"]
+    _, db, rep, G, _ = synthetic["default"]
     err = np.abs(db.base - G[:, :, 1])
     neg, pos = err[:, :, :2].reshape(-1, 6).max(axis=0), err[:, :, 2].reshape(-1, 6).max(axis=0)
     for n, c in enumerate(FORCE_MOMENT):
         assert neg[n] < BASE_TOL[c], (c, neg[n])
-        assert pos[n] < BASE_TOL[c] + 2 * abs(getattr(p, f"asym_{c}", 0.0)), (c, pos[n])
+        assert pos[n] < MIRRORED_TOL[c], (c, pos[n])
     # exact (file rounding) wherever the block was measured at da = 0 with beta <= 0
     for i, de in enumerate((-25, 0, 23)):
         for j, dr in enumerate((-25, 0, 25)):
@@ -212,7 +215,7 @@ def _asym_bound(p, names):
     return 2.0 * max(abs(getattr(p, n)) for n in names) if names else 0.0
 
 
-@pytest.mark.parametrize("tag", ["default", "asym"])
+@pytest.mark.parametrize("tag", ["const", "asym"])
 def test_measured_minus_mapped_is_tied_to_asymmetry(synthetic, tag):
     p, db, rep, G, names = synthetic[tag]
     d = rep["beta_positive_measured_minus_mapped_max_abs"]["de+0_dr+0_beta+10"]
@@ -237,7 +240,7 @@ RECON_BETA0 = [(2, 0, 1), (2, 2, 1), (0, 2, 1), (0, 0, 1)]
 SYM_EXACT = 1e-8  # file rounding (10 significant digits)
 
 
-@pytest.mark.parametrize("tag", ["sym", "default", "asym"])
+@pytest.mark.parametrize("tag", ["sym", "const", "asym"])
 def test_symmetry_identities_of_processed_database(synthetic, tag):
     p, db, rep, G, names = synthetic[tag]
     lat_off = _asym_bound(p, names)  # constant lateral offsets break the odd identity by 2|asym|

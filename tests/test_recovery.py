@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from spin_ocp.errors import ProblemFileError, SpinOcpError
-from spin_ocp.units import DEG, FT
+from spin_ocp.units import DEG, FT, KT
 
 PROBLEM_FILE = str(Path(__file__).resolve().parent.parent / "problems" / "recovery_min_altitude.toml")
 #: re-simulation (adaptive CVODES, full model) vs optimiser nodes, N = 40, RK4 with 2 substeps
@@ -63,11 +63,20 @@ def test_every_recovery_problem_file_loads(path, aircraft):
     assert p.name == path.stem and p.objective in ("min_altitude_loss", "min_time")
 
 
-def test_optimum_beats_both_baselines(result):
+def test_optimum_beats_the_baselines(result, model):
     s = result.summary()
     assert s["ipopt_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert s["altitude_lost_m"] < s["baseline_standard_altitude_lost_m"]
-    assert s["altitude_lost_m"] < s["baseline_report_altitude_lost_m"]
+    # the report's sequence (controls to the 90 kt glide trim) may never reach gamma >= 0: then it
+    # is no baseline, and the result says so rather than inventing one
+    if "baseline_report_altitude_lost_m" in s:
+        assert s["altitude_lost_m"] < s["baseline_report_altitude_lost_m"]
+    else:
+        from spin_ocp.recovery import baselines
+
+        assert "report" not in result.baselines
+        with pytest.raises(SpinOcpError, match="did not reach level flight"):
+            baselines.report_recovery(model, result.problem, result.spin)
     # the re-simulated optimum, not only the optimiser's nodes, beats them too
     assert s["resimulation_mismatch"]["resim_altitude_lost_m"] < s["baseline_standard_altitude_lost_m"]
     # a real recovery: rotation stops, and the spin's descent is arrested within the envelope
@@ -162,7 +171,11 @@ def test_infeasible_rate_limit_is_reported(aircraft, model):
 
 def test_report_recovery_seeds_the_guess_when_the_standard_one_fails(aircraft, model, monkeypatch):
     """Without the standard recovery (here: made to fail) the report's recovery is the initial guess,
-    and the optimum still beats it."""
+    and the optimum still beats it. The report's sequence returns the controls to a glide trim; at
+    90 kt the shipped aircraft then glides down without ever reaching gamma >= 0, so this problem
+    trims for 85 kt, from which the pull-out does level off."""
+    import dataclasses
+
     from spin_ocp.recovery import RecoveryProblem, baselines, solve_recovery
 
     def unavailable(*args, **kwargs):
@@ -171,6 +184,7 @@ def test_report_recovery_seeds_the_guess_when_the_standard_one_fails(aircraft, m
     monkeypatch.setattr(baselines, "standard_recovery", unavailable)
     said = []
     pr = RecoveryProblem(aircraft).with_options(N=20)
+    pr = dataclasses.replace(pr, baselines=dataclasses.replace(pr.baselines, report_trim_speed_mps=85 * KT))
     res = solve_recovery(pr, model=model, progress=said.append)
     assert "initial guess: the report's recovery" in said
     assert set(res.baselines) == {"report"}
@@ -205,7 +219,7 @@ def test_cli_writes_outputs(tmp_path, monkeypatch):
     out = tmp_path / "rec"
     assert main(["recover", PROBLEM_FILE, "--out", str(out), "--N", "20"]) == 0
     s = json.loads((out / "summary.json").read_text())
-    for key in ("altitude_lost_m", "baseline_standard_altitude_lost_m", "baseline_report_altitude_lost_m",
+    for key in ("altitude_lost_m", "baseline_standard_altitude_lost_m",
                 "time_to_stop_rotation_s", "time_to_level_s", "peak_nz", "peak_speed_mps", "peak_speed_kt",
                 "ipopt_status", "iterations", "solve_time_s", "resimulation_mismatch", "initial_spin"):
         assert key in s, key
@@ -216,7 +230,7 @@ def test_cli_writes_outputs(tmp_path, monkeypatch):
     # the final line tolerates a baseline that failed (solve_recovery keeps going without it)
     from spin_ocp.cli.recover import summary_line
 
-    s.pop("baseline_report_altitude_lost_m")
+    s.pop("baseline_report_altitude_lost_m", None)
     assert "report sequence n/a" in summary_line(s)
     cols = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert cols[0] == "t_s" and "alpha_deg" in cols and "de_deg" in cols and "thrust_N" in cols

@@ -34,25 +34,17 @@ TABLE1 = {"alpha_deg": (46.0, 52.0), "omega_star": (0.30, 0.38), "V_mps": (42.0,
           "beta_deg": (-7.0, -3.0), "Rs_m": (0.8, 1.5)}
 GLIDE = {"alpha_deg": (7.0, 9.5), "gamma_deg": (-7.5, -5.5), "de_deg": (-4.0, -1.5)}
 
-#: (direction, quantity) -> why the shipped tables miss it (measured; MODEL.md sections 8-11)
-_ENTRY = "steep spiral at alpha ~17 deg for ~15 s after the stall (no wing autorotation at alpha 20-35 deg)"
-_NO_PORT_SPIN = "no port spin: at de -25, dr +25 deg the tables hold only unstable modes (MODEL.md 8)"
-_DIVE = "stick-fixed pull-out near trim C_L after the spin: Lanchester phugoid, zoom climb (MODEL.md 10-11)"
+#: (direction, quantity) -> why the shipped tables miss it (measured; MODEL.md sections 14-15)
+_ROLL = ("the wing's autorotation keeps the body rolling after the yaw stops (alpha 30 -> 17 deg); "
+         "the roll turns into sideslip, and the returning rudder sets off a Dutch roll")
 KNOWN_MISSES = {
-    ("stbd", "entry_max_speed_kt"): "185 kt: " + _ENTRY,
-    ("stbd", "entry_min_speed_kt"): "85.3 kt: the speed barely falls after the stall",
-    ("stbd", "entry_time_to_alpha40_s"): "25 s: " + _ENTRY,
-    ("stbd", "recovery_time_s"): "5.8 s: the anti-spin rudder alone slows but does not stop the flat spin",
-    ("stbd", "peak_speed_after_anti_spin_s"): "the peak speed comes in the entry spiral, 21 s before",
-    ("stbd", "peak_speed_kt"): "185 kt, in the entry spiral",
-    ("stbd", "max_gamma_after_50s_deg"): "+44 deg zoom: " + _DIVE,
-    ("stbd", "abs_final_gamma_deg"): "36 deg at 70 s: the phugoid after the zoom",
-    ("stbd", "heading_change_deg"): "-66 deg: the heading at the end follows the late entry and the recovery",
-    **{("port", name): _NO_PORT_SPIN for name in BANDS
-       if name not in ("max_gamma_after_50s_deg", "abs_final_gamma_deg")},
+    ("stbd", "recovery_time_s"): "5.65 s: " + _ROLL,
+    ("port", "recovery_time_s"): "6.6 s: " + _ROLL,
+    ("port", "heading_change_deg"): "-40 deg in the mirrored sense (40 deg to starboard as flown): the end heading "
+                                    "follows the recovery's roll and is chaotic in the parameters (MODEL.md 12, 14)",
 }
 #: directions that do not develop a spin on the shipped tables
-NO_SPIN = {"port": _NO_PORT_SPIN}
+NO_SPIN = {}
 
 
 def _metrics(traj, summary, sign, b):

@@ -73,10 +73,21 @@ def test_symmetric_flight_has_no_lateral_coefficients(sym):
 
 
 def test_asymmetry_is_small_and_breaks_symmetry(params):
-    """The default set carries a small constant asymmetry (needed for the report's glide
-    trim offsets); it is of the order of a couple of degrees of control power."""
-    c = body_coefficients(params, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    assert 0 < np.max(np.abs(c[LAT])) < 0.01
+    """The default set carries a small asymmetry (constant offsets and wing rigging, needed for the
+    report's glide trim offsets): at a glide-like alpha it is nonzero and less than 4 deg of control
+    can trim (the glide's lateral trim bands, targets.GLIDE_LATERAL_BANDS): Cy and Cn against the
+    rudder, Cl against the aileron."""
+    from spin_ocp.synthetic.targets import GLIDE_LATERAL_BANDS
+
+    sym, d = params.symmetric(), R(GLIDE_LATERAL_BANDS["dr_deg"][1])
+    assert R(-GLIDE_LATERAL_BANDS["da_deg"][0]) == d
+    c0 = body_coefficients(sym, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    asym = body_coefficients(params, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) - c0
+    rudder = body_coefficients(sym, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, d, 0.0) - c0
+    aileron = body_coefficients(sym, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, d) - c0
+    assert np.max(np.abs(asym[LAT])) > 0
+    assert abs(asym[1]) < abs(rudder[1]) and abs(asym[5]) < abs(rudder[5])  # Cy, Cn
+    assert abs(asym[3]) < abs(aileron[3])  # Cl
 
 
 def _derivative(params, name, alpha, h=1e-4):
@@ -199,7 +210,8 @@ def test_write_raw_runs(tmp_path, params):
     run = tmp_path / "raw" / "de-25_dr-25_da+00_beta-10.csv"
     rows = _read_csv(run)
     assert list(rows[0].keys()) == list(wamira_like.COLUMNS)
-    assert len(rows) == 110
+    n_rows = len(wamira_like.default_alpha_grid()) * len(wamira_like.OMEGA_STAR)
+    assert len(rows) == n_rows
     # alpha outer loop
     assert [float(r["alpha_deg"]) for r in rows[:11]] == [0.0] * 11
     assert [float(r["omega_star"]) for r in rows[:11]] == list(wamira_like.OMEGA_STAR)
@@ -211,14 +223,15 @@ def test_write_raw_runs(tmp_path, params):
     np.testing.assert_allclose(got, c, rtol=1e-9, atol=1e-12)
     damp = _read_csv(tmp_path / "raw" / "damping.csv")
     assert list(damp[0].keys()) == list(wamira_like.DAMPING_COLUMNS)
-    assert len(damp) == 110
+    assert len(damp) == n_rows
 
 
 def test_full_grid_matches_direct_evaluation(params):
     g = wamira_like.full_grid(params)
-    assert g.shape == (3, 3, 3, 3, 10, 11, 6)
+    alphas = wamira_like.default_alpha_grid()
+    assert g.shape == (3, 3, 3, 3, len(alphas), len(wamira_like.OMEGA_STAR), 6)
     c = rotary_coefficients(params, R(23), R(-25), R(-18), R(10), R(70), 0.3)
-    np.testing.assert_allclose(g[2, 0, 0, 2, 7, 7], c, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(g[2, 0, 0, 2, list(alphas).index(70), 7], c, rtol=1e-12, atol=1e-14)
 
 
 def test_mass_properties_agree_with_aircraft_toml():
@@ -270,14 +283,16 @@ def test_mass_properties_consistent(params):
 
 
 def test_spin_trim_in_table1_bands(spin):
-    """Table 1 spread (tunnel, FDSM(1), FDSM(2)): alpha 48-50 deg, Om* 0.28-0.34,
-    V 44-46 m/s, beta -4..-5 deg (plus 0.5 deg for FDSM(2)'s -5.14), Rs 1-1.5 m."""
+    """The strip model's own flat spin (no tables) in the calibration's Table-1 bands
+    (targets.TABLE1_BANDS: the spread of the tunnel, FDSM(1) and FDSM(2) rows, widened)."""
+    from spin_ocp.synthetic.targets import TABLE1_BANDS as B
+
     assert spin["success"] and spin["residual"] < 1e-8
-    assert 48.0 <= rad2deg(spin["alpha_rad"]) <= 50.0
-    assert 0.28 <= spin["omega_star"] <= 0.345
-    assert 44.0 <= spin["V_mps"] <= 46.0
-    assert -5.5 <= rad2deg(spin["beta_rad"]) <= -4.0
-    assert 0.95 <= spin["Rs_m"] <= 1.5
+    assert B["alpha_deg"][0] <= rad2deg(spin["alpha_rad"]) <= B["alpha_deg"][1]
+    assert B["omega_star"][0] <= spin["omega_star"] <= B["omega_star"][1]
+    assert B["V_mps"][0] <= spin["V_mps"] <= B["V_mps"][1]
+    assert B["beta_deg"][0] <= rad2deg(spin["beta_rad"]) <= B["beta_deg"][1]
+    assert B["Rs_m"][0] <= spin["Rs_m"] <= B["Rs_m"][1]
     assert spin["Omega_radps"] > 0 and spin["r_radps"] > 0 and spin["p_radps"] > 0
 
 
@@ -298,14 +313,17 @@ def test_spin_trim_is_stable_and_self_consistent(spin, params):
 
 def test_glide_trim(params):
     """90 kt TAS, 10 000 ft, zero thrust: alpha 7-9.5 deg, gamma -8..-5.5 deg, small
-    up-elevator, and the asymmetry needs small (|.| < 4 deg) lateral control offsets."""
+    up-elevator, and the asymmetry needs small lateral control offsets with the report's signs
+    (targets.GLIDE_LATERAL_BANDS: rudder 0..+4 deg, aileron -4..0 deg)."""
+    from spin_ocp.synthetic.targets import GLIDE_LATERAL_BANDS as L
+
     g = calibration.glide_trim(params, 90 * calibration.KT, 10000 * FT)
     assert g["success"]
     assert 7.0 <= rad2deg(g["alpha_rad"]) <= 9.5
     assert -8.0 <= rad2deg(g["gamma_rad"]) <= -5.5
     assert -6.0 <= rad2deg(g["de_rad"]) <= 0.0
-    assert 0.5 <= abs(rad2deg(g["dr_rad"])) <= 4.0
-    assert 0.5 <= abs(rad2deg(g["da_rad"])) <= 4.0
+    assert L["dr_deg"][0] < rad2deg(g["dr_rad"]) <= L["dr_deg"][1]
+    assert L["da_deg"][0] <= rad2deg(g["da_rad"]) < L["da_deg"][1]
     # with the asymmetry removed the glide is symmetric
     gs = calibration.glide_trim(params.symmetric(), 90 * calibration.KT, 10000 * FT)
     assert max(abs(gs["da_rad"]), abs(gs["dr_rad"]), abs(gs["beta_rad"])) < 1e-8

@@ -360,7 +360,8 @@ def build_tables(aircraft_folder, force=False, progress=print, positive_beta="ma
                              "put the measured runs in raw/")
         progress(f"processing {raw} (report section 3.3)")
         db, report = process(raw, positive_beta=positive_beta)
-    report = {**report, "raw_folder": str(raw)}
+    # relative to the aircraft folder: the report is shipped with the tables, on any machine
+    report = {**report, "raw_folder": raw.name}
     db = dataclasses.replace(db, source=str(raw), notes={**db.notes, "report": report})
     for p in clash:
         p.unlink()

@@ -48,7 +48,7 @@ STATE_BOX = {"rate": 10.0, "quat": 1.2}
 
 
 def nlp_model(problem) -> SpinModel:
-    """The model inside the NLP: the alpha-dot loop cut to ``fixed_point_tol`` (default 1e-2: 2 iterations)."""
+    """The model inside the NLP: the alpha-dot loop cut to ``fixed_point_tol`` (default 1e-2: 3 iterations on the shipped tables)."""
     base = SpinModel(problem.aircraft)
     n = fixed_point_iterations(base.gain_bound, problem.options.fixed_point_tol)
     return SpinModel(problem.aircraft, iterations=n)

@@ -20,8 +20,8 @@ tables' exact second derivatives (most of a solve's time and of its compiled C) 
 from 50 random starts around the flat spin both succeed as often (49 and 48 of 50) and the
 quasi-Newton solve is about 1.5 times faster (compiled, `bench/run_all.py`). The multi-start mode search
 (:class:`~spin_ocp.spin.modes.ModeFinder`) keeps the exact Hessian: it finds every mode from
-the same starts, where the quasi-Newton solve misses a mode near a fold (the steep 17.6 deg mode
-of the Table-1 controls).
+the same starts, where the quasi-Newton solve missed a mode near a fold (the steep 17.6 deg mode
+of the Table-1 controls on the v2 tables).
 """
 
 from __future__ import annotations
