@@ -187,19 +187,20 @@ def test_multistart_success_fraction(model, finder, search):
     assert frac >= 0.8
 
 
-def _shifted_grid_modes(model, finder):
+@pytest.fixture(scope="module")
+def shifted_grid_modes(model, finder):
     """The modes found from a start grid shifted by half its spacing (every degree from 15.5 deg)."""
     shifted = np.r_[np.arange(15.5, 30.0, 1.0), np.arange(32.5, 85.0, 5.0)]
     return find_spin_modes(model, U, ALT, alpha_grid_deg=shifted, finder=finder)
 
 
-def test_steep_and_flat_modes_found_and_the_stable_ones_independently_of_the_start_grid(model, finder, search):
+def test_steep_and_flat_modes_found_and_the_stable_ones_independently_of_the_start_grid(search, shifted_grid_modes):
     """The default starts find a post-stall steep mode as well as the flat spin, and a start grid
     shifted by half its spacing finds every stable mode again."""
     modes, _ = search
     steep = [m for m in modes if math.degrees(m.alpha) < 30]
     assert steep and flat(modes).alpha > math.radians(40)
-    other = _shifted_grid_modes(model, finder)
+    other = shifted_grid_modes
     for m in modes:
         if m.stable:
             assert min(np.max(np.abs(o.z - m.z)) for o in other) < 1e-6
@@ -209,9 +210,9 @@ def test_steep_and_flat_modes_found_and_the_stable_ones_independently_of_the_sta
 
 @pytest.mark.xfail(strict=True, reason="the steep unstable mode of the shipped tables (alpha 21.0 deg, beta -14 deg, "
                                         "phi 41 deg) is reached only from the start at alpha 21 deg")
-def test_unstable_steep_mode_found_independently_of_the_start_grid(model, finder, search):
+def test_unstable_steep_mode_found_independently_of_the_start_grid(search, shifted_grid_modes):
     modes, _ = search
-    other = _shifted_grid_modes(model, finder)
+    other = shifted_grid_modes
     assert len(other) == len(modes)
 
 
