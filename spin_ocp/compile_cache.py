@@ -240,8 +240,6 @@ def data_assembly(data_text: str):
     The assembler copies the bytes in (``.incbin``) where a C compiler parses tens of MB of
     decimal literals (15 s of the N = 100 recovery's compile); the values are the same doubles
     (the literals are parsed here, correctly rounded, as the C compiler does)."""
-    import numpy as np
-
     asm = ["\t.section .rodata"]
     chunks, offset = [], 0
     for m in _DATA.finditer(data_text):
@@ -262,19 +260,33 @@ def data_assembly(data_text: str):
 
 _ITEM = re.compile(r"^(?:/\*[^\n]*\*/\n)?(?=static int casadi_f\d+\(|CASADI_SYMBOL_EXPORT |struct casadi_thread_worker)",
                    re.MULTILINE)
+_HEADING = re.compile(r"\s*/\*[^\n]*\*/\s*")
+_WORKER = re.compile(r"struct casadi_thread_worker")
 _FDEF = re.compile(r"^static int (casadi_f\d+)\(", re.MULTILINE)
 _FSIG = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)"
+
+
+def _unit_cost(item: str) -> int:
+    """Estimated compile cost of one item of generated code: its loops plus a tenth of its lines.
+
+    gcc -O1 spent 1.3-2.4 ms per unit of this on each of the N = 100 recovery's ten largest
+    functions (0.6-28 s each), where its time per byte varied 40-fold: a map function's index
+    list is one long cheap line, a vector operation a short dear loop."""
+    return item.count("for (") + item.count("\n") // 10 + 1
 
 
 def split_code(code: str, parts=2, min_bytes=2_000_000):
     """The generated code as ``parts`` translation units that compile in parallel (list of texts).
 
-    The preamble (macros, helpers, sparsity patterns) is copied into every unit; the function
-    definitions are cut into contiguous runs of similar size. CasADi defines every function
-    before its first use, so a later unit only calls earlier ones: those lose ``static`` and
-    get prototypes in the later units, whose copies of the preamble's global helpers and
-    exported functions become ``static``. A thread-map worker stays with its map function.
-    Small code (below ``min_bytes``) stays one unit.
+    The preamble (macros, helpers, sparsity patterns) is copied into every unit. The function
+    definitions are dealt to the units by estimated compile cost (:func:`_unit_cost`), the
+    costliest first, each to the unit with the least so far, because the units compile at the
+    same time and the dearest one sets the wall time (the N = 100 recovery's Hessian code of
+    ``f`` alone is a third of it); the exported entry points stay in the first unit. Each unit
+    keeps the definition order. Every ``casadi_f*`` function loses ``static`` (it may be called
+    from another unit) and each unit gets prototypes of those defined elsewhere; the later
+    units' copies of the preamble's global helpers and exported functions become ``static``.
+    A thread-map worker stays with its map function. Small code (below ``min_bytes``) stays one unit.
     """
     first = _FDEF.search(code)
     if parts < 2 or len(code) < min_bytes or first is None:
@@ -287,41 +299,45 @@ def split_code(code: str, parts=2, min_bytes=2_000_000):
     items = [body[a:b] for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
     if cuts[0] > 0:
         items.insert(0, body[:cuts[0]])
-    merged, glue = [], False  # glue a thread worker (struct + worker) to the map function after it
+    merged, heading = [], ""
     for it in items:
-        if glue:
-            merged[-1] += it
+        if _HEADING.fullmatch(it):  # a function's heading comment goes with the function
+            heading += it
+            continue
+        it, heading = heading + it, ""
+        if merged and _WORKER.match(merged[-1].lstrip()) and not _FDEF.search(merged[-1]):
+            merged[-1] += it  # a thread worker (struct + worker) stays with the map function after it
         else:
             merged.append(it)
-        glue = it.lstrip().startswith("struct casadi_thread_worker")
-    target, runs, acc = len(body) / parts, [[]], 0
-    for it in merged:
-        if acc >= target * len(runs) and len(runs) < parts:
-            runs.append([])
-        runs[-1].append(it)
-        acc += len(it)
-    runs = ["".join(r) for r in runs if r]
+    if heading:
+        merged.append(heading)
+    members, load = [[] for _ in range(parts)], [0] * parts
+    functions = {i for i, it in enumerate(merged) if _FDEF.search(it)}
+    for i in sorted(set(range(len(merged))) - functions):  # entry points: the first unit
+        members[0].append(i)
+        load[0] += _unit_cost(merged[i])
+    for i in sorted(functions, key=lambda i: (-_unit_cost(merged[i]), i)):
+        u = min(range(parts), key=load.__getitem__)
+        members[u].append(i)
+        load[u] += _unit_cost(merged[i])
+    runs = ["".join(merged[i] for i in sorted(m)) for m in members if m]
     if len(runs) < 2:
         return [code]
     later_pre = re.sub(r"^CASADI_SYMBOL_EXPORT ", "static ", pre, flags=re.MULTILINE)
     later_pre = re.sub(r"^(void|casadi_real|casadi_int|int) (casadi_\w+\()", r"static \1 \2", later_pre,
                        flags=re.MULTILINE)
-    units, defined = [], []
+    defined = [_FDEF.findall(run) for run in runs]
+    units = []
     for i, run in enumerate(runs):
-        mine = _FDEF.findall(run)
-        if i < len(runs) - 1:  # called from later units: external linkage (hidden in the library)
-            run = _FDEF.sub(r"int \1(", run)
-        protos = "".join(f"int {f}{_FSIG};\n" for f in defined)
-        units.append((pre if i == 0 else later_pre) + protos + run)
-        defined += mine
+        protos = "".join(f"int {f}{_FSIG};\n" for j, names in enumerate(defined) if j != i for f in names)
+        units.append((pre if i == 0 else later_pre) + protos + _FDEF.sub(r"int \1(", run))
     return units
 
 
 def _compile(compiler, folder, c_text, flags, say, name):
     code, data = split_constants(c_text)
     objs, procs, units = [], [], []
-    # twice as many code units as cores: compile times are uneven (one unit of two took 53 s, the
-    # other 24 s for the N = 100 recovery), so more, smaller units keep every core busy
+    # twice as many code units as cores, dealt by cost: the cores stay busy while the dearest finishes
     for i, text in enumerate(split_code(code, parts=max(1, min(2 * (os.cpu_count() or 1), 8)))):
         (folder / f"code{i}.c").write_text(text)
         units.append((f"code{i}.c", flags))

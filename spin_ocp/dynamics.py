@@ -74,6 +74,20 @@ def fixed_point_iterations(gain_bound, tol=1e-12):
     return max(2, math.ceil(math.log(tol * (1.0 - gain_bound)) / math.log(gain_bound)))
 
 
+def body_velocity_and_attitude(x):
+    """(v_b [m/s] body-axis velocity, C the NED -> body DCM scaled by |q|^2, |q|^2) of state x (MX)."""
+    V, al, be, qq = x[0], x[1], x[2], x[6:10]
+    v_b = ca.vertcat(V * ca.cos(al) * ca.cos(be), V * ca.sin(be), V * ca.sin(al) * ca.cos(be))
+    C = ca.vertcat(*[ca.horzcat(*row) for row in dcm_body_from_ned(qq[0], qq[1], qq[2], qq[3])])
+    return v_b, C, ca.sumsqr(qq)
+
+
+def altitude_rate(x):
+    """dh/dt [m/s] of state x (MX): the kinematic part of ``f`` alone, equal to its altitude row."""
+    v_b, C, qn2 = body_velocity_and_attitude(x)
+    return -(C.T @ v_b / qn2)[2]
+
+
 def make_state(V, alpha, beta=0.0, p=0.0, q=0.0, r=0.0, phi=0.0, theta=0.0, psi=0.0,
                north=0.0, east=0.0, altitude=0.0):
     """State vector (numpy, SI/rad) from named quantities and Euler angles."""
@@ -112,10 +126,8 @@ class SpinModel:
         rho = self.density_fn(x[12])
         qbar = 0.5 * rho * V ** 2
         ca_, sa, cb, sb = ca.cos(al), ca.sin(al), ca.cos(be), ca.sin(be)
-        ub, vb, wb = V * ca_ * cb, V * sb, V * sa * cb
-        v_b = ca.vertcat(ub, vb, wb)
-        C = ca.vertcat(*[ca.horzcat(*row) for row in dcm_body_from_ned(qq[0], qq[1], qq[2], qq[3])])
-        qn2 = ca.sumsqr(qq)
+        v_b, C, qn2 = body_velocity_and_attitude(x)
+        ub, vb, wb = v_b[0], v_b[1], v_b[2]
         k_b = C[:, 2] / qn2  # NED down in body axes (C scales with |q|^2 off the unit sphere)
         grav = G0 * k_b if self.gravity else ca.DM.zeros(3)
         # alpha-dot without the aerodynamic force (gravity, thrust, kinematics)
@@ -154,7 +166,10 @@ class SpinModel:
             coef = c_rb + ca.vertcat(0, 0, 0, dmom)
         else:
             coef = ca.DM.zeros(6)
-        force = qbar * S * coef[0:3] + ca.vertcat(thrust, 0, 0)
+        # the damping tables give moments only: the force reads the rotary coefficients alone,
+        # so a function of the force (the load factor) does not carry the damping tables
+        aero_force = qbar * S * (c_rb[0:3] if self.aero_on else coef[0:3])
+        force = aero_force + ca.vertcat(thrust, 0, 0)
         moment = qbar * S * ca.vertcat(b * coef[3], c * coef[4], b * coef[5])
         accel = force / m + grav
         v_dot_b = accel - ca.cross(w_b, v_b)
@@ -167,7 +182,7 @@ class SpinModel:
         q_dot = 0.5 * Omat @ qq + QUAT_GAIN * (1 - qn2) * qq
         v_ned = C.T @ v_b / qn2
         xdot = ca.vertcat(V_dot, alpha_dot, beta_dot, w_dot, q_dot, v_ned[0], v_ned[1], -v_ned[2])
-        aero_acc = (force - ca.vertcat(thrust, 0, 0)) / m  # aerodynamic specific force, body
+        aero_acc = aero_force / m  # aerodynamic specific force, body
         residual = Omega - (proj - alpha_dot * sb)
         phi, theta, psi = euler_from_quaternion(qq[0], qq[1], qq[2], qq[3])
         CL = coef[0] * sa - coef[2] * ca_
@@ -177,7 +192,8 @@ class SpinModel:
                    -aero_acc[2] / G0, aero_acc[1] / G0, (force[0]) / (m * G0), qbar,
                    w_rot[0], w_rot[1], w_rot[2], w_dist[0], w_dist[1], w_dist[2],
                    coef[0], coef[1], coef[2], coef[3], coef[4], coef[5], CL, CD, ca.sqrt(qn2), v_ned[2]]
-        return {"xdot": xdot, "outputs": ca.vertcat(*outputs), "force": force, "moment": moment,
+        return {"xdot": xdot, "outputs": ca.vertcat(*outputs), "force": force, "aero_force": aero_force,
+                "moment": moment,
                 "coef": coef, "Omega": Omega, "alpha_dot_est": alpha_dot_est}
 
     # ----------------------------------------------------------------------------------------
@@ -199,6 +215,12 @@ class SpinModel:
         x, u = ca.MX.sym("x", 13), ca.MX.sym("u", 4)
         t = self._terms(x, u)
         return ca.Function("forces_moments", [x, u], [t["force"], t["moment"]], ["x", "u"], ["F", "M"])
+
+    @cached_property
+    def aero_force(self) -> ca.Function:
+        """Aerodynamic force [N] in body axes at (x, u): no thrust, no gravity, no damping tables."""
+        x, u = ca.MX.sym("x", 13), ca.MX.sym("u", 4)
+        return ca.Function("aero_force", [x, u], [self._terms(x, u)["aero_force"]], ["x", "u"], ["F"])
 
     def output_dict(self, x, u):
         """Outputs at one numeric (x, u) as a dict name -> float."""

@@ -246,13 +246,15 @@ def test_compiled_trim_equals_vm(cache, quick_flags, model):
 @needs_cc
 @pytest.mark.slow
 def test_compiled_recovery_equals_vm(cache, quick_flags, aircraft):
-    """A small recovery (N 20): the same optimum (objective to 1e-6 relative) compiled and on the VM.
+    """A small recovery (N 25): the same optimum (objective to 1e-6 relative) compiled and on the VM.
 
-    (At N 12 the exact-Jacobian NLP stalls at Ipopt's acceptable level, on the VM and compiled alike.)"""
+    (At N 20 the shipped problem reaches its optimum, objective to 8 digits, by iteration 30 and
+    then stalls at a dual infeasibility near 0.1, on the VM and compiled alike; whether Ipopt
+    exits within 500 iterations depends on rounding. N 25 converges in 50-60.)"""
     from spin_ocp.recovery.problem import load_recovery_problem
     from spin_ocp.recovery.solve import solve_recovery
 
-    pr = load_recovery_problem("problems/recovery_min_altitude.toml", aircraft).with_options(N=20)
+    pr = load_recovery_problem("problems/recovery_min_altitude.toml", aircraft).with_options(N=25)
     out = {}
     for mode in (False, True):
         res = solve_recovery(pr.with_options(compile=mode), progress=None, resimulate=False, with_baselines=False)
@@ -409,6 +411,45 @@ def test_hot_helpers_marked_and_bit_for_bit(tmp_path):
             assert np.array_equal(np.asarray(a), np.asarray(b))
     units = cc.split_code(hot, parts=2, min_bytes=0)
     assert len(units) == 2 and "SPIN_OCP_HOT\nstatic void casadi_tensor_ttv(" in units[1]
+
+
+@needs_cc
+def test_code_units_dealt_by_cost_link_to_the_same_library(tmp_path):
+    """split_code deals the functions to units by cost, not in runs: the units still compile and
+    link (prototypes of the other units' functions), each thread-map worker stays in its map
+    function's unit, each heading comment with its function, and the split library gives exactly
+    the single unit's value, Jacobian and Hessian."""
+    import re
+    import subprocess
+
+    x, Z = ca.MX.sym("x", 3), ca.MX.sym("z", 24)
+    inner = ca.Function("inner", [x], [ca.sin(x) * ca.exp(x[0]) + ca.sumsqr(x) * ca.cos(x[2])])
+    total = ca.sum2(ca.sum1(inner.map(8, "thread", 2)(ca.reshape(Z, 3, 8)) ** 2))
+    fun = ca.Function("tab", [Z], [total, ca.jacobian(total, Z), ca.hessian(total, Z)[0]])
+    gen = ca.CodeGenerator("split", {})
+    gen.add(fun)
+    text = gen.dump()
+    units = cc.split_code(text, parts=3, min_bytes=0)
+    assert len(units) == 3
+    for u in units:
+        if "thread_args[" in u:
+            assert "_args_t {" in u  # the worker's struct is where its map function is
+        for m in re.finditer(r"^int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
+                             r"casadi_real\* w, int mem\) \{", u, re.MULTILINE):
+            assert u[:m.start()].rstrip().endswith("*/")  # its heading comment
+    cmd = list(cc.find_compiler().command)
+    for i, u in enumerate(units):
+        (tmp_path / f"u{i}.c").write_text(u)
+        subprocess.run(cmd + ["-O1", "-fPIC", "-c", f"u{i}.c", "-o", f"u{i}.o"], cwd=tmp_path, check=True,
+                       capture_output=True)
+    subprocess.run(cmd + ["-shared", "-o", "libsplit.so"] + [f"u{i}.o" for i in range(3)] + ["-lm"], cwd=tmp_path,
+                   check=True, capture_output=True)
+    split, single = ca.external("tab", str(tmp_path / "libsplit.so")), _shared_library(text, tmp_path, "single")
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        z = rng.uniform(-1.0, 1.0, 24)
+        for a, b in zip(split(z), single(z)):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
 
 
 def test_constant_tables_assemble_to_the_same_doubles():

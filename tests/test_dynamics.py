@@ -204,3 +204,47 @@ def test_jacobian_of_f_matches_central_differences(model):
             fd[:, j] = (fp - fm) / (2 * h)
         scale = np.abs(J).max(axis=1, keepdims=True) + 1e-3  # per state derivative
         np.testing.assert_array_less(np.abs(J - fd) / scale, 1e-5)
+
+
+def _random_states(model, rng, n):
+    lim = model.aircraft.controls.limits
+    X = [make_state(rng.uniform(30, 140), rng.uniform(-30, 120) * DEG, rng.uniform(-40, 40) * DEG,
+                    *rng.uniform(-4, 4, 3), phi=rng.uniform(-3, 3), theta=rng.uniform(-1.5, 1.5),
+                    psi=rng.uniform(-3, 3), altitude=rng.uniform(0, 6000)) for _ in range(n)]
+    U = [[rng.uniform(*lim["de"]), rng.uniform(*lim["dr"]), rng.uniform(*lim["da"]), rng.uniform(0, 3000)]
+         for _ in range(n)]
+    return np.array(X).T, np.array(U).T
+
+
+def test_altitude_rate_is_the_altitude_row_of_f(model):
+    """The kinematic climb rate the recovery's terminal condition uses equals f's altitude row,
+    also off the unit quaternion sphere (the DCM's |q|^2 scaling)."""
+    import casadi as ca
+
+    from spin_ocp.dynamics import altitude_rate
+
+    X, U = _random_states(model, np.random.default_rng(21), 400)
+    X[6:10] *= np.random.default_rng(22).uniform(0.9, 1.1, X.shape[1])
+    x = ca.MX.sym("x", 13)
+    hdot = ca.Function("hdot", [x], [altitude_rate(x)]).map(X.shape[1])(X)
+    f_alt = model.f.map(X.shape[1])(X, U)[IX["altitude"], :]
+    np.testing.assert_allclose(np.asarray(hdot), np.asarray(f_alt), rtol=1e-14, atol=1e-12)
+
+
+def test_aero_force_is_the_force_without_thrust_and_has_no_damping(model, aircraft):
+    """aero_force = forces_moments' force less the thrust; the damping tables give moments only,
+    so aero_force holds none of their coefficients (its graph is independent of them)."""
+    X, U = _random_states(model, np.random.default_rng(23), 400)
+    n = X.shape[1]
+    F, _ = model.forces_moments.map(n)(X, U)
+    Fa = np.asarray(model.aero_force.map(n)(X, U))
+    thrust = np.vstack([U[3], np.zeros(n), np.zeros(n)])
+    np.testing.assert_allclose(Fa, np.asarray(F) - thrust, rtol=1e-13, atol=1e-9)
+
+    def tables_called(f):
+        return {f.instruction_MX(i).which_function().name() for i in range(f.n_instructions())
+                if f.instruction_MX(i).is_call()}
+
+    damping = model.aero.damping_table.name  # the damping interpolant ("D")
+    assert damping in tables_called(model.forces_moments)
+    assert damping not in tables_called(model.aero_force)

@@ -3,9 +3,10 @@
 The aerodynamic tables are SYNTHETIC and being recalibrated, so the tests compare the optimum
 with baselines simulated on the same model from the same spin, and the optimiser's trajectory
 with an adaptive re-simulation of its own controls. CI budget: the solves use N = 40 (Table-1
-spin), N = 20 (three further spins in one test, the command line, and the infeasible case,
-capped at 150 Ipopt iterations) instead of the file's N = 100 (coarser grids, N <= 12, need many
-more Ipopt iterations); about 100 s in total on two cores.
+spin), N = 20 (three further spins in one test, the seeded guess, and the infeasible case,
+capped at 150 Ipopt iterations) and N = 25 (the command line on the shipped file, which stalls at
+N = 20) instead of the file's N = 100 (coarser grids, N <= 12, need many more Ipopt iterations);
+about 100 s in total on two cores.
 """
 
 import json
@@ -61,6 +62,32 @@ def test_every_recovery_problem_file_loads(path, aircraft):
 
     p = load_recovery_problem(path, aircraft=aircraft)
     assert p.name == path.stem and p.objective in ("min_altitude_loss", "min_time")
+
+
+def test_nlp_alpha_dot_iterations_follow_the_sideslip_limit(problem):
+    """The NLP's alpha-dot loop is cut by the contraction bound over the problem's own |beta|
+    limit: the bound grows with tan(beta_max), so a wider limit takes at least as many
+    iterations, each iteration count meets fixed_point_tol on the bound, and a limit where the
+    bound reaches 1 is refused naming beta_max_deg."""
+    import dataclasses
+
+    from spin_ocp.dynamics import alpha_dot_gain_bound
+    from spin_ocp.errors import ConvergenceError
+    from spin_ocp.recovery.transcription import nlp_iterations
+
+    def at(beta_deg):
+        return dataclasses.replace(problem, path=dataclasses.replace(problem.path, beta_max=beta_deg * DEG))
+
+    counts = []
+    for beta_deg in (10.0, 30.0, 45.0, 60.0, 75.0):
+        pr = at(beta_deg)
+        n, tol = nlp_iterations(pr), pr.options.fixed_point_tol
+        k = alpha_dot_gain_bound(pr.aircraft, pr.aircraft.aero, beta_max=beta_deg * DEG)
+        assert k ** n / (1 - k) <= tol and (n == 2 or k ** (n - 1) / (1 - k) > tol)
+        counts.append(n)
+    assert counts == sorted(counts) and counts[-1] > counts[0]
+    with pytest.raises(ConvergenceError, match="beta_max_deg"):
+        nlp_iterations(at(89.9))
 
 
 def test_optimum_beats_the_baselines(result, model):
@@ -213,11 +240,12 @@ def test_converges_for_three_more_spins(aircraft, model):
 
 
 def test_cli_writes_outputs(tmp_path, monkeypatch):
-    """The command on the shipped problem file (N = 20 to keep CI short); outputs and --force."""
+    """The command on the shipped problem file (N = 25 to keep CI short: at N = 20 its solve stalls
+    at a dual infeasibility near 0.1 after reaching the optimum); outputs and --force."""
     from spin_ocp.cli import main
 
     out = tmp_path / "rec"
-    assert main(["recover", PROBLEM_FILE, "--out", str(out), "--N", "20"]) == 0
+    assert main(["recover", PROBLEM_FILE, "--out", str(out), "--N", "25"]) == 0
     s = json.loads((out / "summary.json").read_text())
     for key in ("altitude_lost_m", "baseline_standard_altitude_lost_m",
                 "time_to_stop_rotation_s", "time_to_level_s", "peak_nz", "peak_speed_mps", "peak_speed_kt",
@@ -226,7 +254,7 @@ def test_cli_writes_outputs(tmp_path, monkeypatch):
     header = (out / "controls.csv").read_text().splitlines()[0]
     assert header == "time_s,de_deg,dr_deg,da_deg,thrust_N"
     assert (out / "trajectory.csv").exists() and (out / "recovery_controls_states.png").stat().st_size > 1000
-    assert main(["recover", PROBLEM_FILE, "--out", str(out), "--N", "20"]) == 2  # refuses without --force
+    assert main(["recover", PROBLEM_FILE, "--out", str(out), "--N", "25"]) == 2  # refuses without --force
     # the final line tolerates a baseline that failed (solve_recovery keeps going without it)
     from spin_ocp.cli.recover import summary_line
 

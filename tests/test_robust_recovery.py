@@ -72,7 +72,10 @@ def test_perturbed_database_round_trip(aircraft):
 
 @pytest.mark.slow
 def test_one_nominal_scenario_reproduces_the_nominal_optimum(aircraft):
-    """K = 1 with the nominal tables is the nominal problem in another variable layout: same optimum."""
+    """K = 1 with the nominal tables is the nominal problem in another variable layout: same optimum.
+
+    N = 25: at N = 20 the nominal solve stalls at a dual infeasibility near 0.1 after reaching
+    its optimum (tests/test_recovery.py, test_cli_writes_outputs)."""
     from spin_ocp.dynamics import SpinModel
     from spin_ocp.recovery import baselines as bl
     from spin_ocp.recovery.problem import load_recovery_problem
@@ -80,7 +83,7 @@ def test_one_nominal_scenario_reproduces_the_nominal_optimum(aircraft):
     from spin_ocp.recovery.solve import solve_recovery
     from spin_ocp.recovery.transcription import nlp_model
 
-    pr = load_recovery_problem(ROBUST, aircraft).with_options(N=20)
+    pr = load_recovery_problem(ROBUST, aircraft).with_options(N=25)
     pr = dataclasses.replace(pr, robust=dataclasses.replace(pr.robust, scenarios=1, objective="mean"))
     nom = solve_recovery(dataclasses.replace(pr, robust=None), resimulate=False, with_baselines=False, progress=None)
     full = SpinModel(aircraft)

@@ -86,7 +86,7 @@ class TranscriptionOptions:
     hessian: str = "exact"
     max_iter: int = 500
     tol: float = 1e-6
-    fixed_point_tol: float = 1e-2  #: contraction-bound tolerance of the alpha-dot loop in the NLP (3 iterations on the shipped tables)
+    fixed_point_tol: float = 1e-2  #: alpha-dot loop tolerance in the NLP, bound over |beta| <= beta_max (2 iterations)
     print_level: int = 0
     threads: int = 2
     #: "auto" (compiled C when a compiler exists), True or False (CasADi's virtual machine); None:

@@ -31,12 +31,12 @@ import time
 import casadi as ca
 import numpy as np
 
-from ..dynamics import IX, SpinModel, fixed_point_iterations
+from ..dynamics import IX, SpinModel, altitude_rate
 from ..errors import SpinOcpError
 from ..units import G0
 from . import baselines as bl
 from .transcription import (ALT_SCALE, C_SCALE, NC, NX, R_SCALE, SLACK_NAMES, SLACK_SCALE, STATE_BOX, T_SCALE,
-                            X_SCALE, Z_SCALE, interval_function)
+                            X_SCALE, Z_SCALE, interval_function, nlp_iterations)
 
 RHO_SOFT = 100.0
 SLACK_TOL = 1e-4
@@ -84,7 +84,7 @@ class ScenarioFactory:
         self.tables = ParametricTables(ac.database, full_damping=(ac.damping == "full"))
         self.umodel = load_uncertainty_model(model_file, self.tables).scaled(sigma_scale)
         self.sampler = FieldSampler(self.umodel, self.tables)
-        self._iterations = fixed_point_iterations(SpinModel(ac).gain_bound, problem.options.fixed_point_tol)
+        self._iterations = nlp_iterations(problem)
 
     def models(self, seed):
         from ..aero import TableAero
@@ -189,11 +189,11 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
         phi = interval_function(sc.nlp_model, opt.substeps, "rk4")
         Xn, _ = phi.map(N)(X[:, :N], C[:, :N], R, h)
         add((Xn - X[:, 1:]) / ca.DM(X_SCALE), 0.0, 0.0)
-        nz_f = ca.Function("nz", [xs, us], [-sc.nlp_model.forces_moments(xs, us)[0][2] / (m * G0)])
+        nz_f = ca.Function("nz", [xs, us], [-sc.nlp_model.aero_force(xs, us)[2] / (m * G0)])
         add(nz_f.map(N)(X[:, 1:], C[:, 1:]), n_min, n_max)
         add((X[IX["altitude"], :] - z[k]) / ALT_SCALE, 0.0, np.inf)
-        xN, cN, s = X[:, N], C[:, N], S[:, k]
-        hdot = sc.nlp_model.f(xN, cN)[IX["altitude"]]
+        xN, s = X[:, N], S[:, k]
+        hdot = altitude_rate(xN)
         add(xN[IX["alpha"]] - s[0], -np.inf, tc.alpha_max)
         for j, nm in enumerate(("p", "q", "r")):
             add(ca.vertcat(xN[IX[nm]] - s[1 + j], -xN[IX[nm]] - s[1 + j]), -np.inf, tc.rate_tol)

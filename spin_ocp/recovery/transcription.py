@@ -18,7 +18,8 @@ Each interval is integrated by one CasADi Function (explicit RK4 with M substeps
 linear inside, or CVODES) mapped over the N intervals with ``Function.map`` (one NLP graph,
 no Python loop over Function calls at solve time). The NLP's model is a
 :class:`~spin_ocp.dynamics.SpinModel` with the alpha-dot fixed point cut to the iterations its
-contraction bound needs for ``fixed_point_tol`` (the re-simulation uses the full model).
+contraction bound over the problem's sideslip limit needs for ``fixed_point_tol`` (the
+re-simulation uses the full model).
 
 Constraints (scaled): continuity (state / scale), node path limits (alpha, beta, V as variable
 bounds; n_min <= nz <= n_max through the model's outputs), h_k - z >= 0, terminal
@@ -33,7 +34,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..dynamics import IX, SpinModel, fixed_point_iterations
+from ..dynamics import IX, SpinModel, alpha_dot_gain_bound, altitude_rate, fixed_point_iterations
+from ..errors import ConvergenceError
+from ..units import DEG
 
 NX, NC = 13, 4
 #: state scales: V 50 m/s, angles 1 rad, rates 2 rad/s, quaternion 1, positions/altitude 1000 m
@@ -47,11 +50,21 @@ SLACK_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0])  #: rad, rad/s x3, (m/s)/10 (h
 STATE_BOX = {"rate": 10.0, "quat": 1.2}
 
 
+def nlp_iterations(problem, aero=None) -> int:
+    """Alpha-dot iterations of the NLP's model: the contraction bound over the problem's own
+    sideslip limit |beta| <= beta_max (the nodes' bound; the loop gain grows with tan beta),
+    cut to ``fixed_point_tol`` (default 1e-2: 2 iterations on the shipped tables at 30 deg)."""
+    ac = problem.aircraft
+    k = alpha_dot_gain_bound(ac, aero if aero is not None else ac.aero, beta_max=problem.path.beta_max)
+    if not k < 1.0:
+        raise ConvergenceError(f"alpha-dot fixed point of the NLP does not contract at [path] beta_max_deg = "
+                               f"{problem.path.beta_max / DEG:g} (gain bound {k:.3g} >= 1): lower beta_max_deg")
+    return fixed_point_iterations(k, problem.options.fixed_point_tol)
+
+
 def nlp_model(problem) -> SpinModel:
-    """The model inside the NLP: the alpha-dot loop cut to ``fixed_point_tol`` (default 1e-2: 3 iterations on the shipped tables)."""
-    base = SpinModel(problem.aircraft)
-    n = fixed_point_iterations(base.gain_bound, problem.options.fixed_point_tol)
-    return SpinModel(problem.aircraft, iterations=n)
+    """The model inside the NLP: the alpha-dot loop cut to :func:`nlp_iterations`."""
+    return SpinModel(problem.aircraft, iterations=nlp_iterations(problem))
 
 
 def interval_function(model, substeps, integrator="rk4") -> ca.Function:
@@ -181,11 +194,12 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
                for n in STATE_NAMES + CONTROL_NAMES], 0.0, 0.0)
     # path: load factor at nodes 1..N
     xs, us = ca.MX.sym("x", NX), ca.MX.sym("u", NC)
-    # nz = -(aerodynamic specific force along body z) / g0, from the forces alone (thrust is along x);
-    # the full outputs Function is avoided here: its Euler-angle branches give NaN second derivatives
+    # nz = -(aerodynamic specific force along body z) / g0, from the aerodynamic force alone (no
+    # damping tables); the full outputs Function is avoided: its Euler-angle branches give NaN
+    # second derivatives
     from ..units import G0
 
-    nz_f = ca.Function("nz", [xs, us], [-model.forces_moments(xs, us)[0][2] / (problem.aircraft.mass.mass_kg * G0)])
+    nz_f = ca.Function("nz", [xs, us], [-model.aero_force(xs, us)[2] / (problem.aircraft.mass.mass_kg * G0)])
     n_min, n_max, v_max = problem.envelope()
     nz_nodes = nz_f.map(N)(Xall[:, 1:], Call[:, 1:])
     add(nz_nodes, [f"load factor nz in [{n_min:g}, {n_max:g}] at node {k}" for k in range(1, N + 1)], n_min, n_max)
@@ -193,8 +207,8 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
         add((Xall[IX["altitude"], :] - z) / ALT_SCALE, [f"altitude >= lowest altitude at node {k}"
                                                         for k in range(N + 1)], 0.0, np.inf)
     tc = problem.terminal
-    xN, cN = last[:NX], last[NX:]
-    hdot = model.f(xN, cN)[IX["altitude"]]
+    xN = last[:NX]
+    hdot = altitude_rate(xN)  # kinematic: the NLP carries no derivatives of f for it
     add(xN[IX["alpha"]] - s[0], SLACK_NAMES[0], -np.inf, tc.alpha_max)
     for j, nm in enumerate(("p", "q", "r")):
         add(ca.vertcat(xN[IX[nm]] - s[1 + j], -xN[IX[nm]] - s[1 + j]), SLACK_NAMES[1 + j], -np.inf, tc.rate_tol)
