@@ -22,8 +22,8 @@ The compiled-code cache is a fresh temporary folder (SPIN_OCP_CACHE) for the run
 compile is measured cold; --cache DIR keeps one.
 
 Writes bench/results/all.json (medians, ratios, repeats, machine). Never part of pytest.
-Default run about 4-6 minutes on 2 CPUs (about 35 s of it compiling the C model); --quick
-about 1.5-2 minutes.
+Default run about 33 minutes on 2 CPUs (26 of them the rockit peer; --no-rockit leaves about 6);
+--quick about 2-3 minutes.
 """
 
 from __future__ import annotations

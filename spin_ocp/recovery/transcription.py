@@ -50,12 +50,12 @@ SLACK_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0])  #: rad, rad/s x3, (m/s)/10 (h
 STATE_BOX = {"rate": 10.0, "quat": 1.2}
 
 
-def nlp_iterations(problem, aero=None) -> int:
+def nlp_iterations(problem) -> int:
     """Alpha-dot iterations of the NLP's model: the contraction bound over the problem's own
     sideslip limit |beta| <= beta_max (the nodes' bound; the loop gain grows with tan beta),
     cut to ``fixed_point_tol`` (default 1e-2: 2 iterations on the shipped tables at 30 deg)."""
     ac = problem.aircraft
-    k = alpha_dot_gain_bound(ac, aero if aero is not None else ac.aero, beta_max=problem.path.beta_max)
+    k = alpha_dot_gain_bound(ac, ac.aero, beta_max=problem.path.beta_max)
     if not k < 1.0:
         raise ConvergenceError(f"alpha-dot fixed point of the NLP does not contract at [path] beta_max_deg = "
                                f"{problem.path.beta_max / DEG:g} (gain bound {k:.3g} >= 1): lower beta_max_deg")
