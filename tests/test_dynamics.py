@@ -231,7 +231,7 @@ def test_altitude_rate_is_the_altitude_row_of_f(model):
     np.testing.assert_allclose(np.asarray(hdot), np.asarray(f_alt), rtol=1e-14, atol=1e-12)
 
 
-def test_aero_force_is_the_force_without_thrust_and_has_no_damping(model, aircraft):
+def test_aero_force_is_the_force_without_thrust_and_has_no_damping(model):
     """aero_force = forces_moments' force less the thrust; the damping tables give moments only,
     so aero_force holds none of their coefficients (its graph is independent of them)."""
     X, U = _random_states(model, np.random.default_rng(23), 400)
