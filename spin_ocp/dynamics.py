@@ -74,18 +74,21 @@ def fixed_point_iterations(gain_bound, tol=1e-12):
     return max(2, math.ceil(math.log(tol * (1.0 - gain_bound)) / math.log(gain_bound)))
 
 
-def body_velocity_and_attitude(x):
-    """(v_b [m/s] body-axis velocity, C the NED -> body DCM scaled by |q|^2, |q|^2) of state x (MX)."""
-    V, al, be, qq = x[0], x[1], x[2], x[6:10]
-    v_b = ca.vertcat(V * ca.cos(al) * ca.cos(be), V * ca.sin(be), V * ca.sin(al) * ca.cos(be))
-    C = ca.vertcat(*[ca.horzcat(*row) for row in dcm_body_from_ned(qq[0], qq[1], qq[2], qq[3])])
-    return v_b, C, ca.sumsqr(qq)
+def body_velocity(V, cos_a, sin_a, cos_b, sin_b):
+    """Body-axis velocity (u, v, w) [m/s] from the airspeed V [m/s] and the cosines and sines of alpha, beta."""
+    return ca.vertcat(V * cos_a * cos_b, V * sin_b, V * sin_a * cos_b)
+
+
+def attitude_dcm(qq):
+    """(C, |q|^2): the NED -> body DCM of quaternion qq, which scales with |q|^2 off the unit sphere."""
+    return ca.vertcat(*[ca.horzcat(*row) for row in dcm_body_from_ned(qq[0], qq[1], qq[2], qq[3])]), ca.sumsqr(qq)
 
 
 def altitude_rate(x):
     """dh/dt [m/s] of state x (MX): the kinematic part of ``f`` alone, equal to its altitude row."""
-    v_b, C, qn2 = body_velocity_and_attitude(x)
-    return -(C.T @ v_b / qn2)[2]
+    al, be = x[1], x[2]
+    C, qn2 = attitude_dcm(x[6:10])
+    return -(C.T @ body_velocity(x[0], ca.cos(al), ca.sin(al), ca.cos(be), ca.sin(be)) / qn2)[2]
 
 
 def make_state(V, alpha, beta=0.0, p=0.0, q=0.0, r=0.0, phi=0.0, theta=0.0, psi=0.0,
@@ -126,8 +129,9 @@ class SpinModel:
         rho = self.density_fn(x[12])
         qbar = 0.5 * rho * V ** 2
         ca_, sa, cb, sb = ca.cos(al), ca.sin(al), ca.cos(be), ca.sin(be)
-        v_b, C, qn2 = body_velocity_and_attitude(x)
+        v_b = body_velocity(V, ca_, sa, cb, sb)  # one sine and cosine each, shared with the aerodynamics
         ub, vb, wb = v_b[0], v_b[1], v_b[2]
+        C, qn2 = attitude_dcm(qq)
         k_b = C[:, 2] / qn2  # NED down in body axes (C scales with |q|^2 off the unit sphere)
         grav = G0 * k_b if self.gravity else ca.DM.zeros(3)
         # alpha-dot without the aerodynamic force (gravity, thrust, kinematics)

@@ -200,11 +200,10 @@ def test_steep_and_flat_modes_found_and_the_stable_ones_independently_of_the_sta
     modes, _ = search
     steep = [m for m in modes if math.degrees(m.alpha) < 30]
     assert steep and flat(modes).alpha > math.radians(40)
-    other = shifted_grid_modes
     for m in modes:
         if m.stable:
-            assert min(np.max(np.abs(o.z - m.z)) for o in other) < 1e-6
-    for o in other:  # and nothing the default starts did not find
+            assert min(np.max(np.abs(o.z - m.z)) for o in shifted_grid_modes) < 1e-6
+    for o in shifted_grid_modes:  # and nothing the default starts did not find
         assert min(np.max(np.abs(o.z - m.z)) for m in modes) < 1e-6
 
 
@@ -212,8 +211,7 @@ def test_steep_and_flat_modes_found_and_the_stable_ones_independently_of_the_sta
                                         "phi 41 deg) is reached only from the start at alpha 21 deg")
 def test_unstable_steep_mode_found_independently_of_the_start_grid(search, shifted_grid_modes):
     modes, _ = search
-    other = shifted_grid_modes
-    assert len(other) == len(modes)
+    assert len(shifted_grid_modes) == len(modes)
 
 
 def test_stable_mode_returns_to_trim_in_simulation(aircraft):
