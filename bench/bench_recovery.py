@@ -23,8 +23,11 @@ def measure(Ns=(40, 100), runs=3, limited_memory=False, verbose=True, modes=(Fal
     """Median Ipopt solve time of the shipped recovery problem for each N and compile mode (rows).
 
     ``modes``: compile settings (False = CasADi's virtual machine, True = compiled C from the
-    cache of $SPIN_OCP_CACHE). A compiled row's first run pays the compile when the cache is cold
-    (recorded in the cache entry and in ``solver``; the solve time never includes it). ``resimulate_last`` re-simulates
+    cache of $SPIN_OCP_CACHE). The modes alternate within each repeat (VM, compiled, VM,
+    compiled, ...), so a change of the machine's speed during the runs reaches every mode alike;
+    each row also keeps its runs' solve times in order, so the ratio of the k-th runs can be read.
+    A compiled row's first run pays the compile when the cache is cold (recorded in the cache
+    entry and in ``solver``; the solve time never includes it). ``resimulate_last`` re-simulates
     the last run of each row (adaptive CVODES on the full model) and records whether it is trusted.
     """
     from spin_ocp.dynamics import SpinModel
@@ -33,40 +36,42 @@ def measure(Ns=(40, 100), runs=3, limited_memory=False, verbose=True, modes=(Fal
 
     base = load_recovery_problem(ROOT / "problems" / "recovery_min_altitude.toml")
     model = SpinModel(base.aircraft)
-    rows = []
-    Ns = list(Ns)
     configs = [(n, "exact", m) for n in Ns for m in modes] + \
-        ([(Ns[0], "limited-memory", False)] if limited_memory else [])
-    for N, hess, mode in configs:
-        n_runs = runs if hess == "exact" else 1
-        times, walls, iters, lost, kinds, objs = [], [], [], [], [], []
-        trusted, mismatch = None, {}
-        for k in range(n_runs):
+        ([(list(Ns)[0], "limited-memory", False)] if limited_memory else [])
+    rec = {c: {"times": [], "walls": [], "iters": [], "lost": [], "kinds": [], "objs": [], "trusted": None,
+               "mismatch": {}} for c in configs}
+    for k in range(runs):
+        for N, hess, mode in configs:
+            if hess != "exact" and k > 0:  # the limited-memory row runs once
+                continue
+            r = rec[(N, hess, mode)]
             pr = base.with_options(N=N, hessian=hess, max_iter=3000, compile=mode)
-            resim = resimulate_last and k == n_runs - 1
+            resim = resimulate_last and k == (runs - 1 if hess == "exact" else 0)
             t0 = time.perf_counter()
             res = solve_recovery(pr, model=model, progress=None, resimulate=resim, with_baselines=False)
             wall = time.perf_counter() - t0
-            kinds.append(res.solver_kind)
-            objs.append(res.stages[-1].objective)
+            r["kinds"].append(res.solver_kind)
+            r["objs"].append(res.stages[-1].objective)
             if resim:
-                trusted, mismatch = res.trusted, res.mismatch
-            times.append(res.solve_time_s)
-            walls.append(wall)
-            iters.append(res.iterations)
-            lost.append(res.altitude_lost_m)
+                r["trusted"], r["mismatch"] = res.trusted, res.mismatch
+            r["times"].append(res.solve_time_s)
+            r["walls"].append(wall)
+            r["iters"].append(res.iterations)
+            r["lost"].append(res.altitude_lost_m)
             if verbose:
                 print(f"N={N} {hess} {res.solver_kind}: {res.iterations} iterations, Ipopt {res.solve_time_s:.2f} s "
                       f"(wall incl. spin trim, guess, NLP build {wall:.2f} s), altitude lost "
                       f"{res.altitude_lost_m:.1f} m", flush=True)
-        med = statistics.median(times)
-        rows.append({"N": N, "hessian": hess, "compile": mode, "solver": kinds, "objective": objs,
-                     "trusted": trusted, "resimulation_mismatch": mismatch,
-                     "runs": n_runs, "median_solve_time_s": med,
-                     "solve_times_s": times, "median_wall_time_s": statistics.median(walls), "wall_times_s": walls,
-                     "iterations": iters,
-                     "median_time_per_iteration_s": statistics.median(t / max(i, 1) for t, i in zip(times, iters)),
-                     "altitude_lost_m": lost})
+    rows = []
+    for (N, hess, mode), r in rec.items():
+        rows.append({"N": N, "hessian": hess, "compile": mode, "solver": r["kinds"], "objective": r["objs"],
+                     "trusted": r["trusted"], "resimulation_mismatch": r["mismatch"],
+                     "runs": len(r["times"]), "median_solve_time_s": statistics.median(r["times"]),
+                     "solve_times_s": r["times"], "median_wall_time_s": statistics.median(r["walls"]),
+                     "wall_times_s": r["walls"], "iterations": r["iters"],
+                     "median_time_per_iteration_s": statistics.median(t / max(i, 1) for t, i in
+                                                                      zip(r["times"], r["iters"])),
+                     "altitude_lost_m": r["lost"]})
     return rows
 
 

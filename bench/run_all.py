@@ -12,7 +12,8 @@ Rows (see bench/README.md):
    ``simulate`` call (CVODES), 7000 C / VM RK4 steps, and JSBSim flying 70 s;
 3. steady-spin trim: Ipopt with exact Jacobians vs scipy least_squares finite differences;
 4. recovery OCP: Ipopt solve time at N = 40 (and N = 100 unless --quick), on CasADi's virtual
-   machine and from compiled, cached C (spin_ocp.compiled; first compile timed apart), with the
+   machine and from compiled, cached C (spin_ocp.compiled; first compile timed apart; at N = 100
+   three runs of each, the two modes alternating, medians and each pair's ratio), with the
    rockit peer (the same OCP in rockit's MultipleShooting + Ipopt) and the CLI wall time of
    ``spin-ocp recover`` with a cold and a warm cache;
 5. continuation: equilibria per second along the delta_r branch from the flat spin;
@@ -22,7 +23,7 @@ The compiled-code cache is a fresh temporary folder (SPIN_OCP_CACHE) for the run
 compile is measured cold; --cache DIR keeps one.
 
 Writes bench/results/all.json (medians, ratios, repeats, machine). Never part of pytest.
-Default run about 33 minutes on 2 CPUs (26 of them the rockit peer; --no-rockit leaves about 6);
+Default run about 36 minutes on 2 CPUs (26 of them the rockit peer; --no-rockit leaves about 9);
 --quick about 2-3 minutes.
 """
 
@@ -190,7 +191,7 @@ def main(argv=None):
     os.environ["SPIN_OCP_CACHE"] = args.cache or str(Path(scratch.name) / "cache")
     os.environ.pop("SPIN_OCP_COMPILE", None)
     R = {"steps": 5 if q else 7, "jsbsim": 3 if q else 7, "manoeuvre": 3 if q else 5, "trim_starts": 20 if q else 50,
-         "recovery_runs": {40: 1} if q else {40: 1, 100: 1}, "continuation": 3 if q else 5}
+         "recovery_runs": {40: 1} if q else {40: 1, 100: 3}, "continuation": 3 if q else 5}
     machine = machine_info()
     machine["load_average_before"] = list(os.getloadavg())
     wall0 = time.perf_counter()
@@ -355,6 +356,10 @@ def main(argv=None):
             "c_rk4_70s_over_jsbsim_c172x_70s": st["c_70_s"] / ref70,
             "scipy_fd_over_ipopt_trim": trim_ratio,
             **{f"recovery_N{n}_vm_over_compiled": vm_rows[n]["median_solve_time_s"] / r["median_solve_time_s"]
+               for r in rec if r["compile"] for n in [r["N"]]},
+            # the ratio of each pair of runs (VM run k and compiled run k ran one after the other)
+            **{f"recovery_N{n}_vm_over_compiled_per_run": [a / b for a, b in zip(vm_rows[n]["solve_times_s"],
+                                                                                    r["solve_times_s"])]
                for r in rec if r["compile"] for n in [r["N"]]},
             **({"rockit_over_compiled_recovery": peer["solve_time_s"] / next(
                 r["median_solve_time_s"] for r in rec if r["compile"] and r["N"] == N_big)} if peer else {}),

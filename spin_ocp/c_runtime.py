@@ -6,7 +6,8 @@ Every B-spline table of spin_ocp evaluates, in CasADi's generated C, through the
 the per-axis basis values. CasADi writes it as a recursion over the axes, one function call per
 coefficient row of the first axis (192 calls for the 5-D base table), and a profile of the
 compiled recovery NLP puts a third of its time there. :func:`with_loop_contraction` replaces
-that routine in the generated text by the same contraction written as loops: the same products
+that routine in the generated text by the same contraction written as loops (an odometer over
+the outer axes, the rows of the second axis, one update per output and row): the same products
 in the same order (the weight of a row is still ``((1 * w[d-1]) * w[d-2]) ... * w[1]``, rows are
 visited in the same order, every output accumulates in the same sequence), so the results are
 bit-for-bit those of CasADi's routine; only the calls are gone.
@@ -16,7 +17,10 @@ treats it like every other runtime helper. The replacement applies only to the e
 against (:data:`RECURSIVE_TTV`); any other text is left as CasADi wrote it.
 
 :func:`with_hot_helpers` marks the definitions of the helpers where the compiled recovery spends
-most of its time (:data:`HOT_HELPERS`) for -O3 under GCC, inside code compiled at -O1.
+most of its time (:data:`HOT_HELPERS`) for -O3 under GCC, inside code compiled at -O1, and on
+x86-64 with glibc also cloned for AVX2 (GCC's ``target_clones``: the loader picks the AVX2 body
+on CPUs that have it, the baseline body elsewhere). Neither clone contracts products into fused
+multiply-adds (no FMA target), so both give the baseline body's results exactly.
 """
 
 from __future__ import annotations
@@ -51,8 +55,9 @@ RECURSIVE_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casa
 }
 """
 
-#: the same contraction as loops (an odometer over axes 1..dim, axis 0 innermost); a row of 3 or 4
-#: basis values (degree 2 or 3) updates each output once, adding its products in the recursion's order
+#: the same contraction as loops: an odometer over axes 2..dim, then the rows of axis 1 and the
+#: basis values of axis 0 (innermost); each output takes a row's 1-4 products in one update, in the
+#: recursion's order, and with m = 6 (the aerodynamic base tables) the outputs stay in registers
 LOOP_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_int n_dims,
     const casadi_real* all_w, const casadi_int* w_offset,
     const casadi_int* starts, const casadi_int* strides,
@@ -60,55 +65,85 @@ LOOP_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_in
     casadi_real weight, casadi_int offset) {
   /* spin_ocp: CasADi's recursive contraction as loops; same products in the same order */
   casadi_int idx[SPIN_OCP_TTV_MAX_DIM + 1], off[SPIN_OCP_TTV_MAX_DIM + 2];
-  casadi_real wt[SPIN_OCP_TTV_MAX_DIM + 2], ww[4];
-  casadi_int i, j, d, k, n_w0;
-  const casadi_real *w0, *coeff;
+  casadi_real wt[SPIN_OCP_TTV_MAX_DIM + 2], ww[4], acc6[6], *acc;
+  casadi_int i, j, d, k, n_w0, n_w1, i1, off2;
+  const casadi_real *w0, *w1, *coeff;
+  casadi_real wt1, wt2;
   (void) n_dims;
   if (dim > SPIN_OCP_TTV_MAX_DIM) {
     spin_ocp_tensor_ttv_recursive(ret, dim, n_dims, all_w, w_offset, starts, strides, c, m, weight, offset);
     return;
   }
+  n_w0 = w_offset[1] - w_offset[0];
+  w0 = all_w + w_offset[0];
+  if (dim == 0) {  /* one row */
+    acc = ret;
+    wt1 = weight;
+    coeff = c + offset + starts[0] * m;
+    for (i = 0; i < n_w0 && i < 4; ++i) ww[i] = wt1 * w0[i];
+    SPIN_OCP_TTV_ROW(m)
+    return;
+  }
+  n_w1 = w_offset[2] - w_offset[1];
+  w1 = all_w + w_offset[1];
   wt[dim + 1] = weight;
   off[dim + 1] = offset;
-  for (d = dim; d >= 1; --d) {
+  for (d = dim; d >= 2; --d) {
     idx[d] = 0;
     wt[d] = wt[d + 1] * all_w[w_offset[d]];
     off[d] = off[d + 1] + starts[d] * strides[d];
   }
-  n_w0 = w_offset[1] - w_offset[0];
-  w0 = all_w + w_offset[0];
+  if (m == 6) for (j = 0; j < 6; ++j) acc6[j] = ret[j];
   while (1) {
-    coeff = c + off[1] + starts[0] * m;
-    for (i = 0; i < n_w0 && i < 4; ++i) ww[i] = wt[1] * w0[i];
-    /* each output takes the row's products in the order of the recursion (left to right) */
-    if (n_w0 == 4) {
-      for (j = 0; j < m; ++j)
-        ret[j] = ret[j] + ww[0] * coeff[j] + ww[1] * coeff[m + j] + ww[2] * coeff[2 * m + j]
-                 + ww[3] * coeff[3 * m + j];
-    } else if (n_w0 == 3) {
-      for (j = 0; j < m; ++j)
-        ret[j] = ret[j] + ww[0] * coeff[j] + ww[1] * coeff[m + j] + ww[2] * coeff[2 * m + j];
-    } else {
-      for (i = 0; i < n_w0; ++i) {
-        casadi_real wwi = wt[1] * w0[i];
-        for (j = 0; j < m; ++j)
-          ret[j] += wwi * coeff[i * m + j];
+    wt2 = wt[dim >= 2 ? 2 : dim + 1];
+    off2 = off[dim >= 2 ? 2 : dim + 1];
+    for (i1 = 0; i1 < n_w1; ++i1) {
+      wt1 = wt2 * w1[i1];
+      coeff = c + off2 + (starts[1] + i1) * strides[1] + starts[0] * m;
+      for (i = 0; i < n_w0 && i < 4; ++i) ww[i] = wt1 * w0[i];
+      if (m == 6) {
+        acc = acc6;
+        SPIN_OCP_TTV_ROW(6)
+      } else {
+        acc = ret;
+        SPIN_OCP_TTV_ROW(m)
       }
     }
-    for (d = 1; d <= dim; ++d) {
+    for (d = 2; d <= dim; ++d) {
       if (++idx[d] < w_offset[d + 1] - w_offset[d]) break;
       idx[d] = 0;
     }
     if (d > dim) break;
-    for (k = d; k >= 1; --k) {
+    for (k = d; k >= 2; --k) {
       wt[k] = wt[k + 1] * all_w[w_offset[k] + idx[k]];
       off[k] = off[k + 1] + (starts[k] + idx[k]) * strides[k];
     }
   }
+  if (m == 6) for (j = 0; j < 6; ++j) ret[j] = acc6[j];
 }
 """
 
-VERSION = "tensor_ttv loops 1, hot helpers O3"  #: part of the cache key of compiled code (a new version compiles anew)
+#: one row of the contraction: acc[j] = acc[j] + ww[0] c[j] + ww[1] c[M + j] + ... left to right
+#: (the recursion's order); rows of more than 4 basis values (degree > 3) add one value at a time
+ROW_MACRO = """#define SPIN_OCP_TTV_ROW(M) \\
+  if (n_w0 == 3) { \\
+    for (j = 0; j < (M); ++j) acc[j] = acc[j] + ww[0] * coeff[j] + ww[1] * coeff[(M) + j] + ww[2] * coeff[2 * (M) + j]; \\
+  } else if (n_w0 == 4) { \\
+    for (j = 0; j < (M); ++j) \\
+      acc[j] = acc[j] + ww[0] * coeff[j] + ww[1] * coeff[(M) + j] + ww[2] * coeff[2 * (M) + j] + ww[3] * coeff[3 * (M) + j]; \\
+  } else if (n_w0 == 2) { \\
+    for (j = 0; j < (M); ++j) acc[j] = acc[j] + ww[0] * coeff[j] + ww[1] * coeff[(M) + j]; \\
+  } else if (n_w0 == 1) { \\
+    for (j = 0; j < (M); ++j) acc[j] = acc[j] + ww[0] * coeff[j]; \\
+  } else { \\
+    for (i = 0; i < n_w0; ++i) { \\
+      casadi_real wwi = wt1 * w0[i]; \\
+      for (j = 0; j < (M); ++j) acc[j] += wwi * coeff[i * (M) + j]; \\
+    } \\
+  }
+"""
+
+VERSION = "tensor_ttv loops 2 (rows by axis 1), hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
 MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
 
 
@@ -122,7 +157,9 @@ def _recursive_fallback() -> str:
 #: recovery: the B-spline contraction and basis, and the dense products of the spline derivatives
 #: with the AD seeds); compiled at -O3 inside otherwise -O1 code, where GCC allows it
 HOT_HELPERS = ("casadi_tensor_ttv", "casadi_mtimes_dense", "casadi_nd_boor_eval", "casadi_de_boor")
-HOT_MACRO = """#if defined(__GNUC__) && !defined(__clang__)
+HOT_MACRO = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__)
+#define SPIN_OCP_HOT __attribute__((optimize("O3"), target_clones("avx2", "default")))
+#elif defined(__GNUC__) && !defined(__clang__)
 #define SPIN_OCP_HOT __attribute__((optimize("O3")))
 #else
 #define SPIN_OCP_HOT
@@ -148,5 +185,5 @@ def with_loop_contraction(c_text: str) -> tuple[str, bool]:
     :data:`LOOP_TTV`, or unchanged (``replaced`` False) where the routine is absent or differs."""
     if c_text.count(RECURSIVE_TTV) != 1:
         return c_text, False
-    head = f"#define SPIN_OCP_TTV_MAX_DIM {MAX_DIM}\n" + _recursive_fallback() + "\n"
+    head = f"#define SPIN_OCP_TTV_MAX_DIM {MAX_DIM}\n" + ROW_MACRO + _recursive_fallback() + "\n"
     return c_text.replace(RECURSIVE_TTV, head + LOOP_TTV, 1), True

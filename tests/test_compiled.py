@@ -361,10 +361,12 @@ def _shared_library(text, folder, name):
 
 
 @needs_cc
-@pytest.mark.parametrize("sizes,m", [((3, 4, 5, 4, 3), 6), ((5, 3, 4), 2), ((4,), 3), ((3, 3), 1)])
+@pytest.mark.parametrize("sizes,m", [((3, 4, 5, 4, 3), 6), ((5, 3, 4), 2), ((4,), 3), ((3, 3), 1),
+                                     ((4,), 6), ((3, 4), 6), ((3, 4, 5, 4), 34)])
 def test_loop_contraction_is_bit_for_bit_casadis_recursion(tmp_path, sizes, m):
-    """Tables of 1, 2 and 5 axes, degrees 2 and 3: value, Jacobian and Hessian from the loop form
-    of the B-spline contraction equal CasADi's own generated C exactly, at random points."""
+    """Tables of 1 to 5 axes, degrees 2 and 3, with and without the six-output path: value,
+    Jacobian and Hessian (whose splines have rows of 1 and 2 basis values) from the loop form of
+    the B-spline contraction equal CasADi's own generated C exactly, at random points."""
     from spin_ocp.c_runtime import with_loop_contraction
 
     rng = np.random.default_rng(len(sizes))
@@ -391,16 +393,17 @@ def test_loop_contraction_leaves_other_text_alone():
 @needs_cc
 def test_hot_helpers_marked_and_bit_for_bit(tmp_path):
     """The B-spline and dense-product helpers are marked -O3 (their definitions only, the macro
-    once); the marked library gives exactly the unmarked one's value, Jacobian and Hessian, and
+    once); the marked library (here with its AVX2 clones where the CPU has AVX2) gives exactly the
+    unmarked one's value, Jacobian and Hessian, and
     a later translation unit of split_code still holds its own static copies of the helpers."""
-    from spin_ocp.c_runtime import HOT_HELPERS, with_hot_helpers, with_loop_contraction
+    from spin_ocp.c_runtime import HOT_HELPERS, HOT_MACRO, with_hot_helpers, with_loop_contraction
 
     rng = np.random.default_rng(7)
     gen = ca.CodeGenerator("tab", {})
     gen.add(_spline_function(rng, (3, 4, 5, 4, 3), 6))
     text = with_loop_contraction(gen.dump())[0]
     hot = with_hot_helpers(text)
-    assert hot.count("#define SPIN_OCP_HOT") == 2  # GCC's and the empty one, once
+    assert hot.count(HOT_MACRO) == 1 and hot.count("#define SPIN_OCP_HOT") == 3  # x86-64 glibc, GCC, others
     marked = [h for h in HOT_HELPERS if f"SPIN_OCP_HOT\nvoid {h}(" in hot]
     assert set(marked) == {h for h in HOT_HELPERS if f"\nvoid {h}(" in text} and "casadi_tensor_ttv" in marked
     assert with_hot_helpers("int f(void);\n") == "int f(void);\n"
