@@ -95,8 +95,8 @@ LOOP_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_in
   }
   if (m == 6) for (j = 0; j < 6; ++j) acc6[j] = ret[j];
   while (1) {
-    wt2 = wt[dim >= 2 ? 2 : dim + 1];
-    off2 = off[dim >= 2 ? 2 : dim + 1];
+    wt2 = wt[2];  /* the weight and offset of axes 2..dim (for dim = 1: weight, offset) */
+    off2 = off[2];
     for (i1 = 0; i1 < n_w1; ++i1) {
       wt1 = wt2 * w1[i1];
       coeff = c + off2 + (starts[1] + i1) * strides[1] + starts[0] * m;
@@ -143,7 +143,7 @@ ROW_MACRO = """#define SPIN_OCP_TTV_ROW(M) \\
   }
 """
 
-VERSION = "tensor_ttv loops 2 (rows by axis 1), hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
+VERSION = "tensor_ttv loops 2.1 (rows by axis 1), hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
 MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
 
 
