@@ -173,11 +173,15 @@ def with_hot_helpers(c_text: str) -> str:
     the helpers stay recognisable to :func:`spin_ocp.compile_cache.split_code`."""
     names = "|".join(HOT_HELPERS)
     pattern = re.compile(rf"^(void (?:{names})\()", re.MULTILINE)
-    marked, n = pattern.subn(r"SPIN_OCP_HOT\n\1", c_text)
+    # CasADi writes its runtime helpers before the sparsity patterns, constants and functions: the
+    # pattern scans that head only (the whole text of a large NLP is 100+ MB, mostly constants)
+    end = c_text.find("\nstatic const casadi_")
+    end = len(c_text) if end < 0 else end
+    marked, n = pattern.subn(r"SPIN_OCP_HOT\n\1", c_text[:end])
     if n == 0:
         return c_text
     at = marked.find("SPIN_OCP_HOT\n")
-    return marked[:at] + HOT_MACRO + marked[at:]
+    return marked[:at] + HOT_MACRO + marked[at:] + c_text[end:]
 
 
 def with_loop_contraction(c_text: str) -> tuple[str, bool]:

@@ -18,12 +18,14 @@ Safety: an entry is used only when its record matches the key, the casadi versio
 platform and the library's sha256 matches the record; anything else (stale, foreign, corrupt,
 half-written) is removed and rebuilt, never loaded. Entries are built in a temporary folder
 inside the cache and renamed into place (atomic on POSIX), so a concurrent process sees either
-no entry or a whole one.
+no entry or a whole one. Processes that miss the same entry at the same time compile it once: the
+first takes the entry's build lock (:func:`build_lock`, an ``flock`` on ``.lock-<key>``), the
+others wait for it and then load its library.
 
 Compilation: the generated file's large constant arrays (the B-spline tables and their
-derivatives) are split into a second translation unit compiled without optimisation, in
-parallel with the code itself (``-O1`` by default): the tables need no optimiser and were most
-of gcc's time.
+derivatives, and the large sparsity patterns) are split into a second translation unit,
+assembled from raw bytes (or compiled without optimisation), in parallel with the code itself
+(``-O1`` by default): the tables need no optimiser and were most of gcc's time.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -185,42 +188,71 @@ def _remove(folder: Path):
 
 
 # ---- build ------------------------------------------------------------------------------------
-_CONST = re.compile(r"^static const casadi_real (casadi_c\d+)\[(\d+)\] = \n?(  \{.*?\};)\n",
-                    re.MULTILINE | re.DOTALL)
+_CONST_HEAD = re.compile(r"static const (casadi_real|casadi_int) (casadi_[cs]\d+)\[(\d+)\] = \n?(?=  \{)")
 _PREFIX = re.compile(r"#define CASADI_PREFIX\(ID\) (\w+)_ ## ID")
+_INT_TYPE = re.compile(r"^#ifndef casadi_int\n#define casadi_int ([\w ]+)\n#endif\n", re.MULTILINE)
+#: C type of an array in the data unit -> (numpy type of its raw bytes, what CasADi calls it)
+DATA_TYPES = {"double": ("<f8", "casadi_real"), "casadi_int": ("<i8", "casadi_int")}
+
+
+def _arrays(text, start, head):
+    """``(begin, body_begin, end, match)`` of each constant array of ``text``: a line starting
+    with ``start`` whose header matches ``head`` at that point, the body running to the first
+    ``};`` that ends a line; ``text[body_begin:end]`` is the body, braces included, and ``end``
+    is just past its newline. Plain ``str.find`` scanning: regular expressions spanning the
+    bodies took seconds on the 116 MB of tables of the N = 100 recovery NLP."""
+    i = text.find(start)
+    while i >= 0:
+        if i == 0 or text[i - 1] == "\n":
+            m = head.match(text, i)
+            if m is not None:
+                close = text.find("};\n", m.end())
+                if close < 0:
+                    return
+                yield i, m.end(), close + 3, m
+                i = text.find(start, close + 3)
+                continue
+        i = text.find(start, i + 1)
 
 
 def split_constants(c_text: str, min_size=1000):
-    """(code, data): the C text with its large constant arrays moved to a second file.
+    """(code, data): the C text with its large constant arrays moved to a second file: the
+    tables (``casadi_c*``, doubles) and the sparsity patterns (``casadi_s*``, integers; 4 MB of
+    the N = 100 recovery's code, parsed again by every code unit).
 
     In the code they become ``extern`` declarations; the data file defines them under the same
-    (prefixed) symbol names. Returns (c_text, None) when there is nothing large to move.
+    (prefixed) symbol names, with the code's ``casadi_int`` type. Returns (c_text, None) when
+    there is nothing large to move.
     """
     m = _PREFIX.search(c_text)
     if m is None:
         return c_text, None
-    prefix, data = m.group(1), []
-
-    def move(match):
-        name, size, body = match.group(1), int(match.group(2)), match.group(3)
+    t = _INT_TYPE.search(c_text)
+    int_type = t.group(1) if t else "long long int"
+    prefix, data, code, pos = m.group(1), [], [], 0
+    for begin, body, end, head in _arrays(c_text, "static const casadi_", _CONST_HEAD):
+        kind, name, size = head.group(1), head.group(2), int(head.group(3))
         if size < min_size:
-            return match.group(0)
+            continue
         sym = prefix + "_" + name[len("casadi_"):]
-        data.append(f"const double {sym}[{size}] =\n{body}\n")
-        return f"extern const casadi_real {name}[{size}];\n"
-
-    code = _CONST.sub(move, c_text)
+        data.append(f"const {'double' if kind == 'casadi_real' else 'casadi_int'} {sym}[{size}] =\n"
+                    f"{c_text[body:end - 1]}\n")
+        code += [c_text[pos:begin], f"extern const {kind} {name}[{size}];\n"]
+        pos = end
     if not data:
         return c_text, None
-    return code, "/* constant tables of the generated code (spin_ocp.compile_cache) */\n" + "".join(data)
+    code.append(c_text[pos:])
+    head = ("/* constant tables and sparsity patterns of the generated code (spin_ocp.compile_cache) */\n"
+            f"#define casadi_int {int_type}\n")
+    return "".join(code), head + "".join(data)
 
 
-_DATA = re.compile(r"^const double (\w+)\[(\d+)\] =\n  \{(.*?)\};\n", re.MULTILINE | re.DOTALL)
+_DATA_HEAD = re.compile(r"const (double|casadi_int) (\w+)\[(\d+)\] =\n(?=  \{)")
 
 
-def _parse_doubles(body: str):
-    """The comma-separated decimal literals of a C initializer as float64 (correctly rounded, as
-    ``float``), or None when the text does not parse to its end."""
+def _parse_numbers(body: str, dtype):
+    """The comma-separated literals of a C initializer as ``dtype`` (doubles correctly rounded,
+    as ``float``), or None when the text does not parse to its end."""
     import warnings
 
     import numpy as np
@@ -228,26 +260,31 @@ def _parse_doubles(body: str):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # numpy warns (and stops early) on unparsable text
         try:
-            return np.fromstring(body.replace("\n", " "), dtype=float, sep=",")
+            return np.fromstring(body.replace("\n", " "), dtype=dtype, sep=",")
         except (ValueError, DeprecationWarning):
             return None
 
 
 def data_assembly(data_text: str):
-    """(assembly text, binary bytes) holding the constant tables of ``data_text`` (the second
-    file of :func:`split_constants`) as raw doubles, or None if a table does not parse.
+    """(assembly text, binary bytes) holding the arrays of ``data_text`` (the second file of
+    :func:`split_constants`) as raw little-endian doubles and 64-bit integers, or None if an
+    array does not parse or ``casadi_int`` is not ``long long int``.
 
     The assembler copies the bytes in (``.incbin``) where a C compiler parses tens of MB of
     decimal literals (15 s of the N = 100 recovery's compile); the values are the same doubles
     (the literals are parsed here, correctly rounded, as the C compiler does)."""
+    t = re.search(r"^#define casadi_int ([\w ]+)$", data_text, re.MULTILINE)
+    if t is not None and t.group(1).split() != ["long", "long", "int"]:
+        return None
     asm = ["\t.section .rodata"]
     chunks, offset = [], 0
-    for m in _DATA.finditer(data_text):
-        sym, size = m.group(1), int(m.group(2))
-        values = _parse_doubles(m.group(3))
+    for _, body, end, m in _arrays(data_text, "const ", _DATA_HEAD):
+        kind, sym, size = m.group(1), m.group(2), int(m.group(3))
+        dtype = DATA_TYPES[kind][0]
+        values = _parse_numbers(data_text[body + 3:end - 3], dtype[1:])  # inside "  {" ... "};\n"
         if values is None or values.size != size:
             return None
-        raw = values.astype("<f8").tobytes()
+        raw = values.astype(dtype).tobytes()
         asm += ["\t.balign 16", f"\t.globl {sym}", f"\t.type {sym}, @object", f"\t.size {sym}, {len(raw)}",
                 f"{sym}:", f'\t.incbin "{DATA_BIN}", {offset}, {len(raw)}']
         chunks.append(raw)
@@ -444,6 +481,42 @@ def build(key: str, c_text: str, compiler: Compiler, name: str, flags=None, say=
             shutil.rmtree(tmp, ignore_errors=True)
 
 
+@contextmanager
+def build_lock(key: str, name: str = "", say=None, poll_s=1.0, report_s=15.0):
+    """Hold the build lock of entry ``key`` (blocks while another process holds it).
+
+    One process compiles a missing entry while the others wait here, then find it with
+    :func:`lookup`. The lock is an ``flock`` on ``<cache>/.lock-<key>``, released when the holder
+    exits or dies; where ``fcntl`` is missing (Windows), there is no lock and concurrent misses
+    each compile (the rename keeps the entry whole). ``say`` hears that it waits, and every
+    ``report_s`` seconds how long."""
+    try:
+        import fcntl
+    except ImportError:  # no flock: each process builds, the atomic rename keeps one whole entry
+        yield
+        return
+    root = cache_dir()
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / f".lock-{key}", "a") as handle:
+        t0 = time.perf_counter()
+        told = None
+        while True:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                waited = time.perf_counter() - t0
+                if say and (told is None or waited - told >= report_s):
+                    say(f"compiled cache: another process is compiling {name or key[:12]}; "
+                        + ("waiting for it" if told is None else f"still waiting ({waited:.0f} s)"))
+                    told = waited
+                time.sleep(poll_s)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 # ---- listing ----------------------------------------------------------------------------------
 def list_entries() -> list:
     """Records of every entry in the cache (each with 'valid' and, if not, 'problem'), newest first."""
@@ -468,7 +541,9 @@ def list_entries() -> list:
 
 
 def clear() -> int:
-    """Remove every entry (and leftover temporary folders); returns how many folders were removed."""
+    """Remove every entry (and leftover temporary folders and build locks); returns how many
+    folders were removed. A lock file removed while a process holds it costs at most a second
+    compile of that entry, never a half-written one (the entry is renamed into place whole)."""
     root = cache_dir()
     n = 0
     if not root.is_dir():
@@ -477,4 +552,6 @@ def clear() -> int:
         if folder.is_dir() and (len(folder.name) == 64 or folder.name.startswith((".build-", ".trash-"))):
             _remove(folder) if not folder.name.startswith(".") else shutil.rmtree(folder, ignore_errors=True)
             n += 1
+        elif folder.is_file() and folder.name.startswith(".lock-"):
+            folder.unlink(missing_ok=True)
     return n

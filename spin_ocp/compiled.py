@@ -149,12 +149,16 @@ def _library(name, functions, mode, flags, say):
     lib = cc.lookup(key, say)
     hit, t_comp = lib is not None, 0.0
     if not hit:
-        t1 = time.perf_counter()
-        text = generated_c(functions())
-        t_gen += time.perf_counter() - t1
-        t1 = time.perf_counter()
-        lib = cc.build(key, text, compiler, name, flags, say)
-        t_comp = time.perf_counter() - t1
+        with cc.build_lock(key, name, say):  # another process may be compiling the same entry
+            lib = cc.lookup(key, say)
+            hit = lib is not None
+            if not hit:
+                t1 = time.perf_counter()
+                text = generated_c(functions())
+                t_gen += time.perf_counter() - t1
+                t1 = time.perf_counter()
+                lib = cc.build(key, text, compiler, name, flags, say)
+                t_comp = time.perf_counter() - t1
     return lib, dict(cache_hit=hit, key=key, compile_time_s=t_comp, codegen_time_s=t_gen, message="")
 
 

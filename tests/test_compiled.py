@@ -7,6 +7,7 @@ cache's own record (the entry's meta.json and library are untouched, one entry),
 
 import json
 import os
+import re
 from pathlib import Path
 
 import casadi as ca
@@ -308,6 +309,68 @@ def test_compiled_spin_trim_and_its_newton_functions_equal_vm(cache, quick_flags
     assert [(b["index"], b["type"]) for b in bc.bifurcations] == [(b["index"], b["type"]) for b in bv.bifurcations]
 
 
+def test_build_lock_makes_a_second_holder_wait_and_says_so(cache):
+    """While one holder has an entry's build lock, another waits (and says so) until it is released."""
+    import threading
+    import time
+
+    held, release, events = threading.Event(), threading.Event(), []
+
+    def first():
+        with cc.build_lock("k" * 64, "toy"):
+            events.append("first in")
+            held.set()
+            release.wait(10)
+            events.append("first out")
+
+    t = threading.Thread(target=first)
+    t.start()
+    held.wait(10)
+    msgs = []
+    threading.Timer(0.5, release.set).start()
+    t0 = time.perf_counter()
+    with cc.build_lock("k" * 64, "toy", say=msgs.append, poll_s=0.05):
+        events.append("second in")
+    t.join()
+    assert events == ["first in", "first out", "second in"]
+    assert msgs and "another process is compiling toy" in msgs[0] and time.perf_counter() - t0 >= 0.4
+    with cc.build_lock("j" * 64, "other", say=msgs.append):  # another entry's lock: no wait
+        pass
+    assert len(msgs) == 1
+    assert cc.clear() == 0 and not list(cache.glob(".lock-*"))  # clear removes the lock files
+
+
+def _build_toy_in_a_process(barrier, results, cache):
+    os.environ[cc.ENV_CACHE] = str(cache)
+    barrier.wait(60)
+    b = compiled.build_function(toy_function(), compile=True, say=lambda m: None)
+    results.put((b.cache_hit, b.compile_time_s > 0, b.library))
+
+
+def toy_function():
+    x = ca.MX.sym("x", 3)
+    return ca.Function("toy_fn", [x], [ca.sin(x) * ca.sumsqr(x)])
+
+
+@needs_cc
+def test_processes_missing_the_same_entry_compile_it_once(cache):
+    """Two processes that miss the same entry at the same moment: one compiles it, the other
+    waits for the build lock and loads that library (without the lock both would compile)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    barrier, results = ctx.Barrier(2), ctx.Queue()
+    procs = [ctx.Process(target=_build_toy_in_a_process, args=(barrier, results, cache)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    got = [results.get(timeout=120) for _ in procs]
+    for p in procs:
+        p.join(30)
+    assert sorted(hit for hit, _, _ in got) == [False, True]  # one miss that compiled, one hit
+    assert sorted(compiled_ for _, compiled_, _ in got) == [False, True]
+    assert len({lib for _, _, lib in got}) == 1 and len(cc.list_entries()) == 1
+
+
 @needs_cc
 def test_cli_cache_list_and_clear(cache, capsys):
     from spin_ocp.cli import main
@@ -467,6 +530,28 @@ def test_constant_tables_assemble_to_the_same_doubles():
     assert ".globl pre_c1" in asm and ".globl pre_c7" in asm and f'"{cc.DATA_BIN}", 40, 16' in asm
     assert cc.data_assembly(data.replace("[2]", "[3]")) is None  # a size that does not match: the C path
     assert cc.data_assembly(data.replace("-2.25", "-2.25x")) is None  # a literal that does not parse: the C path
+    # sparsity patterns: 64-bit integers after the doubles, where casadi_int is long long int
+    ints = data + "const casadi_int pre_s3[4] =\n  {3, 0,\n  9007199254740993, 7};\n"
+    asm, raw = cc.data_assembly("#define casadi_int long long int\n" + ints)
+    assert np.frombuffer(raw[56:], "<i8").tolist() == [3, 0, 9007199254740993, 7]  # exact beyond 2**53
+    assert ".globl pre_s3" in asm and f'"{cc.DATA_BIN}", 56, 32' in asm
+    assert cc.data_assembly("#define casadi_int int\n" + ints) is None  # another width: the C path
+
+
+def test_sparsity_patterns_and_tables_move_to_the_data_unit():
+    """Large tables and sparsity patterns leave the code for extern declarations of the same
+    names; small ones stay; the data unit defines them with the code's casadi_int."""
+    gen = ca.CodeGenerator("moved", {})
+    gen.add(sparse_and_table_function())
+    code, data = cc.split_constants(gen.dump())
+    moved = re.findall(r"^extern const (casadi_real|casadi_int) (casadi_[cs]\d+)\[(\d+)\];$", code, re.MULTILINE)
+    assert {k for k, _, _ in moved} == {"casadi_real", "casadi_int"}
+    assert all(int(n) >= 1000 for _, _, n in moved)
+    assert re.search(r"^static const casadi_int casadi_s\d+\[\d+\] = ", code, re.MULTILINE)  # small ones stay
+    assert "#define casadi_int long long int" in data
+    for kind, name, n in moved:
+        c_type = "double" if kind == "casadi_real" else "casadi_int"
+        assert f"const {c_type} moved_{name[len('casadi_'):]}[{n}] =" in data
 
 
 def big_table_function():
@@ -481,18 +566,31 @@ def big_table_function():
     return ca.Function("big_table", [x], [y, ca.jacobian(y, x)])
 
 
+def sparse_and_table_function():
+    """:func:`big_table_function` with a large sparse output (a sparsity pattern of 3 003 integers)."""
+    big = big_table_function()
+    x = ca.MX.sym("x", 2)
+    y, jac = big(x)
+    diag = ca.diag(ca.repmat(y[0] * x[1], 1500, 1) + ca.DM(np.arange(1500.0)))
+    return ca.Function("big_table", [x], [y, jac, diag])
+
+
 @needs_cc
 @pytest.mark.parametrize("platform", ["linux", "darwin"])
 def test_data_unit_assembled_or_compiled_gives_the_vm_values(cache, quick_flags, monkeypatch, platform):
-    """The constant tables as assembled raw doubles (ELF) or as C (elsewhere): same values as the VM."""
+    """The constant tables and sparsity patterns as assembled raw numbers (ELF) or as C
+    (elsewhere): same values and output patterns as the VM."""
     import sys
 
     monkeypatch.setattr(sys, "platform", platform)
-    fun = big_table_function()
+    fun = sparse_and_table_function()
     built = compiled.build_function(fun, compile=True, say=lambda m: None)
     assert built.compiled
     units = json.loads((Path(built.library).parent / cc.META).read_text())["units"]
     assert ("data.s" if platform == "linux" else "data.c") in units
+    for i in range(fun.n_out()):
+        assert built.solver.sparsity_out(i) == fun.sparsity_out(i)
     for x in np.random.default_rng(3).uniform([0, -1], [1, 1], (50, 2)):
         for a, b in zip(fun(x), built.solver(x)):
-            assert np.allclose(np.asarray(b), np.asarray(a), rtol=1e-14, atol=1e-15)
+            assert a.sparsity() == b.sparsity()
+            assert np.allclose(np.asarray(b.nonzeros()), np.asarray(a.nonzeros()), rtol=1e-14, atol=1e-15)

@@ -170,6 +170,26 @@ def test_atlas_queue_stop_leaves_one_stop_sign_per_worker():
     assert [q.get_nowait() for _ in range(2)] == [None, None] and q.empty()
 
 
+def test_atlas_results_pass_worker_messages_on_and_return_the_next_cell():
+    """A worker's compile progress comes through the results queue to ``tell``, in order, and
+    does not count as a cell."""
+    import queue
+
+    from spin_ocp.spin.atlas import MESSAGE, _next_result
+
+    q, told = queue.Queue(), []
+    for item in [(MESSAGE, "compiling spin_trim: 15 s ..."), ((0, 1), {"modes": []}), (MESSAGE, "done")]:
+        q.put(item)
+    assert _next_result(q, [], told.append) == ((0, 1), {"modes": []})
+    assert told == ["compiling spin_trim: 15 s ..."]
+    q.put(((1, 1), {"modes": [1]}))
+    assert _next_result(q, [], told.append) == ((1, 1), {"modes": [1]})
+    assert told == ["compiling spin_trim: 15 s ...", "done"] and q.empty()
+    q.put((MESSAGE, "no one listens"))
+    q.put(((2, 0), {}))
+    assert _next_result(q, []) == ((2, 0), {})  # without tell, messages are dropped here
+
+
 def test_atlas_batches_cover_every_cell_once_in_order():
     from spin_ocp.spin.atlas import batches
 

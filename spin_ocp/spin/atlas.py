@@ -3,9 +3,11 @@
 Each cell runs in a worker that rebuilds the model from the aircraft name or folder (CasADi
 Functions are never pickled). By default the cells go to a local process pool (2 workers,
 'spawn' start) whose workers each build the model once and take cells from a queue until it is
-empty. Any other executor with the ``concurrent.futures`` interface, e.g. a Dask cluster's
-``dask.distributed.Client(address).get_executor()`` when a scheduler address is given, gets the
-cells in batches (:func:`batches`, the model built once per batch).
+empty. With a compiled mode finder, the first worker to miss the on-disk cache compiles the
+library while the others wait for it (the cache's build lock), and its progress comes back
+through the queue. Any other executor with the ``concurrent.futures`` interface, e.g. a Dask
+cluster's ``dask.distributed.Client(address).get_executor()`` when a scheduler address is given,
+gets the cells in batches (:func:`batches`, the model built once per batch).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import concurrent.futures as cf
 import math
 import multiprocessing
 import queue
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -23,16 +26,18 @@ from ..progress import progress as progress_bar
 from ..units import deg2rad, rad2deg
 from .modes import DEFAULT_ALTITUDE_M
 
+MESSAGE = "message"  #: the key of a worker's progress line on the results queue (cells have (i, j) keys)
 
-def _model_and_finder(aircraft_ref, compile):
-    """(model, mode finder, build time s) of one worker."""
+
+def _model_and_finder(aircraft_ref, compile, say=None):
+    """(model, mode finder, build time s) of one worker; ``say`` hears a compile's progress."""
     from ..aircraft import load_aircraft
     from ..dynamics import SpinModel
     from .modes import ModeFinder
 
     t0 = time.perf_counter()
     model = SpinModel(load_aircraft(aircraft_ref))
-    return model, ModeFinder(model, compile=compile), time.perf_counter() - t0
+    return model, ModeFinder(model, compile=compile, say=say), time.perf_counter() - t0
 
 
 def _one_cell(model, finder, control, altitude_m, both_signs, allow_outside_travel):
@@ -70,8 +75,9 @@ def atlas_queue_worker(aircraft_ref, todo, done, altitude_m, both_signs=False, a
                        compile=None):
     """A local worker fed by queues: builds the model and mode finder once, then takes
     ``(key, (de, dr, da))`` items from ``todo`` until ``None`` and puts ``(key, cell)`` on
-    ``done`` after each cell (so progress moves per cell and the cells balance over the workers)."""
-    model, finder, build_s = _model_and_finder(aircraft_ref, compile)
+    ``done`` after each cell (so progress moves per cell and the cells balance over the workers),
+    and ``(MESSAGE, text)`` for each line of a compile's progress."""
+    model, finder, build_s = _model_and_finder(aircraft_ref, compile, say=lambda text: done.put((MESSAGE, text)))
     while (item := todo.get()) is not None:
         key, control = item
         cell = _one_cell(model, finder, control, altitude_m, both_signs, allow_outside_travel)
@@ -149,9 +155,10 @@ def check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers
     return grids[0], grids[1], notes
 
 
-def _run_local(controls, workers, args, record):
+def _run_local(controls, workers, args, record, tell=None):
     """Cells on a local process pool whose workers build the model once each and take cells from a
-    queue (:func:`atlas_queue_worker`); ``record(key, cell)`` as each cell finishes."""
+    queue (:func:`atlas_queue_worker`); ``record(key, cell)`` as each cell finishes, ``tell(text)``
+    for the workers' compile progress."""
     ref, altitude_m, both_signs, allow, compile = args
     ctx = multiprocessing.get_context("spawn")
     with ctx.Manager() as manager, cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
@@ -165,7 +172,7 @@ def _run_local(controls, workers, args, record):
                 for _ in range(n)]
         try:
             for _ in range(len(controls)):
-                record(*_next_result(done, futs))
+                record(*_next_result(done, futs, tell))
         except BaseException:
             _stop_workers(todo, n)  # the other workers finish their current cell, not the whole queue
             raise
@@ -173,11 +180,16 @@ def _run_local(controls, workers, args, record):
             f.result()
 
 
-def _next_result(done, futs, poll_s=0.2):
-    """The next ``(key, cell)`` from ``done``; raises a worker's exception as soon as one failed."""
+def _next_result(done, futs, tell=None, poll_s=0.2):
+    """The next ``(key, cell)`` from ``done``, passing the workers' messages on to ``tell``;
+    raises a worker's exception as soon as one failed."""
     while True:
         try:
-            return done.get(timeout=poll_s)
+            key, item = done.get(timeout=poll_s)
+            if key != MESSAGE:
+                return key, item
+            if tell:
+                tell(item)
         except queue.Empty:
             failed = [f for f in futs if f.done() and f.exception() is not None]
             if failed:
@@ -234,19 +246,15 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTI
     ``aircraft_ref`` is a shipped aircraft name or a folder path (a string: workers load it).
     Every grid value, the altitude and ``workers`` are checked before any worker starts
     (:func:`check_atlas_inputs`). ``progress(message)`` receives one line per finished cell.
-    ``compile`` is the mode finder's setting; when it compiles, this process compiles the library
-    into the on-disk cache first, so that local workers load it instead of compiling it twice.
+    ``compile`` is the mode finder's setting (checked here); when it compiles, the workers load
+    the library from the on-disk cache, and on a miss one of them compiles it while the others
+    wait (the local pool's compile progress goes to ``progress``, else to standard error).
     """
     from ..compiled import compile_mode
 
     de_deg, dr_deg, _ = check_atlas_inputs(aircraft_ref, de_deg, dr_deg, da_deg, altitude_m, workers,
                                            allow_outside_travel)
-    if compile_mode(compile) is True:
-        from ..aircraft import load_aircraft
-        from ..dynamics import SpinModel
-        from .modes import ModeFinder
-
-        ModeFinder(SpinModel(load_aircraft(aircraft_ref)), compile=True)
+    compile_mode(compile)
     own = executor is None and not scheduler
     controls = {(i, j): (deg2rad(de_deg[i]), deg2rad(dr_deg[j]), deg2rad(float(da_deg)))
                 for i in range(len(de_deg)) for j in range(len(dr_deg))}
@@ -261,10 +269,16 @@ def spin_atlas(aircraft_ref, de_deg, dr_deg, da_deg=0.0, altitude_m=DEFAULT_ALTI
             bar.echo(progress, f"[{len(done)}/{len(controls)}] de {res['de_deg']:+.1f} dr {res['dr_deg']:+.1f} deg: "
                      f"{len(res['modes'])} mode(s), {st} stable ({res['wall_time_s']:.1f} s)")
 
+    def tell(text):
+        if progress:
+            bar.echo(progress, text)
+        else:
+            print(text, file=sys.stderr)
+
     args = (str(aircraft_ref), float(altitude_m), both_signs, allow_outside_travel, compile)
     try:
         if own:
-            _run_local(controls, workers, args, record)
+            _run_local(controls, workers, args, record, tell)
         else:
             _run_batches(controls, executor, scheduler, workers, args, record)
     finally:

@@ -76,13 +76,14 @@ def eigen_summary(ev):
 
 
 class ModeFinder:
-    """CasADi objects for mode search and stability of one model (build once per process)."""
+    """CasADi objects for mode search and stability of one model (build once per process);
+    ``say(message)`` hears the compile's progress when the library is compiled (default: standard error)."""
 
-    def __init__(self, model, ipopt_options=None, compile=None):
+    def __init__(self, model, ipopt_options=None, compile=None, say=None):
         self.model = model
         # the exact Hessian: the multi-start search must not miss a mode near a fold (spin.trim notes)
         self.trimmer = SpinTrimmer(model, ipopt_options, compile=compile, extra=[reduced_dynamics(model)],
-                                   hessian="exact")
+                                   hessian="exact", say=say)
         self.f8 = self.trimmer.functions["f8"]  # compiled with the trim's library when it is
 
     def _sorted_eigenvalues(self, y, u, altitude_m):

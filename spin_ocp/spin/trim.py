@@ -187,11 +187,12 @@ class SpinTrimmer:
     ``compile`` allows (:func:`spin_ocp.compiled.build_nlpsol`, at :data:`TRIM_CFLAGS`); ``hessian`` is Ipopt's Hessian of
     the Lagrangian ("limited-memory" or "exact", see the module notes). ``extra`` Functions (e.g. the
     stability Jacobian of :class:`~spin_ocp.spin.modes.ModeFinder`) go into the same library and
-    come back in ``functions`` by name. Build one per model and process; never pickle it (CasADi
-    Functions do not travel between processes).
+    come back in ``functions`` by name. ``say(message)`` hears the compile's progress (default:
+    standard error). Build one per model and process; never pickle it (CasADi Functions do not
+    travel between processes).
     """
 
-    def __init__(self, model, ipopt_options=None, compile=None, extra=(), hessian="limited-memory"):
+    def __init__(self, model, ipopt_options=None, compile=None, extra=(), hessian="limited-memory", say=None):
         from ..compile_cache import default_flags
         from ..compiled import build_nlpsol
 
@@ -220,9 +221,10 @@ class SpinTrimmer:
                 "ipopt.hessian_approximation": hessian, "ipopt.mu_strategy": HESSIANS[hessian],
                 "ipopt.nlp_scaling_method": "none", "error_on_fail": False}
         opts.update(ipopt_options or {})
+        told = {} if say is None else {"say": say}
         self.build = build_nlpsol("spin_trim", nlp, opts, compile=compile, auto_compiles=False,
                                   flags=default_flags(TRIM_CFLAGS),
-                                  extra=[residual, jacobian, newton_step, jac_along, corrector, *extra])
+                                  extra=[residual, jacobian, newton_step, jac_along, corrector, *extra], **told)
         self.solver = self.build.solver
         #: name -> Function, compiled with the solver when it is (Newton polish, continuation, extra)
         self.functions = self.build.functions
