@@ -288,6 +288,10 @@ def main(argv=None):
         rows.append(("4", f"  first compile of the recovery NLP ({rec_compile['c_bytes'] / 1e6:.0f} MB C, "
                           f"{' '.join(rec_compile['flags'])}, {rec_compile['compile_cpu_s']:.0f} s CPU)",
                      rec_compile["compile_time_s"], "t", 1, rec_compile["compile_time_s"] / 60.0, "/ 60 s target"))
+        if rec_compile.get("codegen_time_s") is not None:
+            first = rec_compile["compile_time_s"] + rec_compile["codegen_time_s"]
+            rows.append(("4", f"  the same with hashing and generating the C ({rec_compile['codegen_time_s']:.1f} s)",
+                         first, "t", 1, first / 60.0, "/ 60 s target"))
     if peer is not None:
         ref = vm_rows[N_big]["median_solve_time_s"]
         rows.append(("4", f"rockit peer N={peer['N']} ({peer['iterations']} it, {peer['status'][:18]}, "

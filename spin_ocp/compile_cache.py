@@ -446,8 +446,10 @@ def _children_cpu():
     return ru.ru_utime + ru.ru_stime
 
 
-def build(key: str, c_text: str, compiler: Compiler, name: str, flags=None, say=None) -> Path:
-    """Compile ``c_text`` into entry ``key`` (atomically); returns the library path."""
+def build(key: str, c_text: str, compiler: Compiler, name: str, flags=None, say=None, codegen_s=None) -> Path:
+    """Compile ``c_text`` into entry ``key`` (atomically); returns the library path.
+    ``codegen_s``: the time the caller took to hash the graph and generate ``c_text`` (s), kept
+    in the record beside the compile time (a first run pays both)."""
     flags = default_flags() if flags is None else tuple(flags)
     root = cache_dir()
     root.mkdir(parents=True, exist_ok=True)
@@ -462,6 +464,7 @@ def build(key: str, c_text: str, compiler: Compiler, name: str, flags=None, say=
         meta = {"key": key, "name": name, "casadi": _casadi_version(), "platform": platform_tag(),
                 "compiler": " ".join(compiler.command), "compiler_version": compiler.version,
                 "flags": list(flags), "c_bytes": len(c_text), "compile_time_s": dt, "compile_cpu_s": cpu,
+                "codegen_time_s": codegen_s,
                 "units": units,
                 "library_sha256": _sha256_file(tmp / LIBRARY), "created_utc": time.strftime(
                     "%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "format": FORMAT}

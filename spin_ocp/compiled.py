@@ -157,7 +157,7 @@ def _library(name, functions, mode, flags, say):
                 text = generated_c(functions())
                 t_gen += time.perf_counter() - t1
                 t1 = time.perf_counter()
-                lib = cc.build(key, text, compiler, name, flags, say)
+                lib = cc.build(key, text, compiler, name, flags, say, codegen_s=t_gen)
                 t_comp = time.perf_counter() - t1
     return lib, dict(cache_hit=hit, key=key, compile_time_s=t_comp, codegen_time_s=t_gen, message="")
 

@@ -68,6 +68,7 @@ def test_second_build_is_a_cache_hit(cache):
     meta1 = json.loads((entry / cc.META).read_text())
     stat1 = os.stat(entry / cc.LIBRARY)
     assert meta1["key"] == b1.key and meta1["library_sha256"] == cc._sha256_file(entry / cc.LIBRARY)
+    assert meta1["codegen_time_s"] == pytest.approx(b1.codegen_time_s) and b1.codegen_time_s > 0
     b2 = compiled.build_nlpsol("toy", toy_nlp(TOY_VALUES), OPTS, compile=True, say=msgs.append)
     assert b2.compiled and b2.cache_hit and b2.key == b1.key and b2.compile_time_s == 0.0
     # the cache's record is untouched: same entry, same library file, one entry
