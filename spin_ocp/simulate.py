@@ -316,7 +316,9 @@ def simulate(model, x0, schedule, t_final, dt_out=0.05, rtol=1e-8, atol=1e-8, ch
         raise check.InputError("x0[6:10] = 0: the attitude quaternion is zero; allowed: a non-zero quaternion")
     x0[6:10] /= np.linalg.norm(x0[6:10])
     dae = _dae_function(model)
-    opts = {"reltol": rtol, "abstol": atol, "max_num_steps": max_num_steps}
+    # SUNDIALS' own warnings (e.g. "t + h = t on the next step", repeated per step of a diverging
+    # draw) stay out of the output: a failure raises SpinOcpError below, with CVODES's flag
+    opts = {"reltol": rtol, "abstol": atol, "max_num_steps": max_num_steps, "disable_internal_warnings": True}
     wall0 = time.perf_counter()
     ts, xs = [0.0], [x0.copy()]
     xk, qdev, stopped_at = x0.copy(), 0.0, None

@@ -31,6 +31,20 @@ def rigid_models(aircraft):
     return [SpinModel(a, gravity=False, aero_on=False) for a in (aircraft, ac_xz)]
 
 
+def test_failed_simulation_raises_one_error_without_sundials_warnings(model, capfd):
+    """CVODES giving up (here: too few steps allowed) is spin_ocp's one error naming the time span;
+    SUNDIALS' own warnings (e.g. "mxstep steps taken") stay out of the output."""
+    from spin_ocp.errors import SpinOcpError
+
+    x0 = make_state(45.0, 48 * DEG, -4 * DEG, p=0.5, q=0.4, r=1.6, altitude=3000.0)
+    sched = ControlSchedule.build(model.aircraft, [0.0], [[-25 * DEG, -25 * DEG, 0.0, 0.0]])
+    capfd.readouterr()
+    with pytest.raises(SpinOcpError, match=r"CVODES failed between t = 0 s"):
+        simulate(model, x0, sched, 5.0, max_num_steps=3)
+    out, err = capfd.readouterr()
+    assert "mxstep" not in out + err and "CV_" not in out + err
+
+
 def test_free_rigid_body_conserves_energy_momentum_and_translates_straight(rigid_models):
     x0 = make_state(60.0, 20 * DEG, -10 * DEG, p=1.5, q=-0.7, r=2.0, phi=0.3, theta=-0.4, psi=1.0,
                     altitude=2000.0)

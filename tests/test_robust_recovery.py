@@ -92,3 +92,26 @@ def test_one_nominal_scenario_reproduces_the_nominal_optimum(aircraft):
     assert rob.altitude_lost_m[0] == pytest.approx(nom.altitude_lost_m, abs=0.05)
     assert rob.T == pytest.approx(nom.T, abs=1e-3)
     assert np.allclose(rob.u, nom.u, atol=1e-3)
+
+
+def test_validation_reports_each_tenth_of_the_draws_where_no_bar_is_drawn():
+    """Without a bar (pipe, log, CI), validation says how far it is at each tenth of the draws,
+    ending at all of them; with a bar, or without ``say``, it stays quiet."""
+    import time
+
+    from spin_ocp.progress import progress_enabled
+    from spin_ocp.recovery.robust import _progress_lines
+
+    chunks = [list(range(5))] * 39 + [[0, 1, 2]]  # 198 draws in chunks of 5
+    lines = []
+    with progress_enabled(False):
+        after = _progress_lines(lines.append, chunks, 198, time.perf_counter())
+        for k in range(1, len(chunks) + 1):
+            after(k)
+        _progress_lines(None, chunks, 198, 0.0)(40)
+    counts = [int(re.match(r"validation: (\d+)/198 draws \(\d+ s\)$", s).group(1)) for s in lines]
+    assert len(counts) == 10 and counts == sorted(counts) and counts[-1] == 198 and counts[0] == 20
+    quiet = []
+    with progress_enabled(True):
+        _progress_lines(quiet.append, chunks, 198, 0.0)(40)
+    assert quiet == []

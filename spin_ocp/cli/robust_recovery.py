@@ -59,7 +59,8 @@ def cmd_robust_recovery(args):
     executor, closer, where = pool(args)
     print(f"validation: {args.draws} fresh draws on {where}", flush=True)
     try:
-        val = validate_schedules(str(Path(args.problem).resolve()), schedules, args.draws, seed, executor)
+        val = validate_schedules(str(Path(args.problem).resolve()), schedules, args.draws, seed, executor,
+                                 say=lambda s: print(s, flush=True))
     finally:
         if closer:
             closer()

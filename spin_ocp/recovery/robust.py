@@ -384,20 +384,43 @@ def progress_bar(iterable, total, desc):
     return progress(iterable, total=total, desc=desc)
 
 
-def validate_schedules(problem_path, schedules, draws, seed, executor=None, chunk=5, progress=True):
-    """Re-simulate ``draws`` fresh table draws for each schedule; returns per-schedule statistics and rows."""
+def _progress_lines(say, chunks, draws, t0, every=0.1):
+    """``after(k)``: after chunk k of ``chunks``, a line to ``say`` at each tenth of the draws
+    (where no bar is drawn: pipes, logs, CI); a no-op without ``say``."""
+    from ..progress import bars_on
+
+    if say is None or bars_on():
+        return lambda k: None
+    marks = {min(len(chunks), max(1, round(f * len(chunks)))) for f in np.arange(every, 1.0 + 1e-9, every)}
+
+    def after(k):
+        if k in marks:
+            done = min(draws, sum(len(c) for c in chunks[:k]))
+            say(f"validation: {done}/{draws} draws ({time.perf_counter() - t0:.0f} s)")
+    return after
+
+
+def validate_schedules(problem_path, schedules, draws, seed, executor=None, chunk=5, progress=True, say=None):
+    """Re-simulate ``draws`` fresh table draws for each schedule; returns per-schedule statistics and rows.
+    ``progress``: a bar on a terminal; ``say(line)``, if given, hears the count at each tenth of
+    the draws where no bar is drawn."""
     seeds = np.random.SeedSequence(seed).generate_state(draws).tolist()
     chunks = [seeds[i:i + chunk] for i in range(0, draws, chunk)]
     t0 = time.perf_counter()
+    after = _progress_lines(say if progress else None, chunks, draws, t0)
     if executor is None:
         it = progress_bar(chunks, len(chunks), "validation") if progress else chunks
-        parts = [validation_chunk(str(problem_path), schedules, c) for c in it]
+        parts = []
+        for c in it:
+            parts.append(validation_chunk(str(problem_path), schedules, c))
+            after(len(parts))
     else:
         futs = {executor.submit(validation_chunk, str(problem_path), schedules, c): k for k, c in enumerate(chunks)}
         done = {}
         it = cf.as_completed(futs)
         for f in (progress_bar(it, len(futs), "validation") if progress else it):
             done[futs[f]] = f.result()
+            after(len(done))
         parts = [done[k] for k in range(len(chunks))]
     rows = [r for p in parts for r in p]
     return {"rows": rows, "stats": validation_statistics(rows, list(schedules)), "draws": draws,
