@@ -191,8 +191,8 @@ def _remove(folder: Path):
 _CONST_HEAD = re.compile(r"static const (casadi_real|casadi_int) (casadi_[cs]\d+)\[(\d+)\] = \n?(?=  \{)")
 _PREFIX = re.compile(r"#define CASADI_PREFIX\(ID\) (\w+)_ ## ID")
 _INT_TYPE = re.compile(r"^#ifndef casadi_int\n#define casadi_int ([\w ]+)\n#endif\n", re.MULTILINE)
-#: C type of an array in the data unit -> (numpy type of its raw bytes, what CasADi calls it)
-DATA_TYPES = {"double": ("<f8", "casadi_real"), "casadi_int": ("<i8", "casadi_int")}
+#: C type of an array in the data unit -> numpy type of its raw bytes
+DATA_TYPES = {"double": "<f8", "casadi_int": "<i8"}
 
 
 def _arrays(text, start, head):
@@ -280,7 +280,7 @@ def data_assembly(data_text: str):
     chunks, offset = [], 0
     for _, body, end, m in _arrays(data_text, "const ", _DATA_HEAD):
         kind, sym, size = m.group(1), m.group(2), int(m.group(3))
-        dtype = DATA_TYPES[kind][0]
+        dtype = DATA_TYPES[kind]
         values = _parse_numbers(data_text[body + 3:end - 3], dtype[1:])  # inside "  {" ... "};\n"
         if values is None or values.size != size:
             return None
