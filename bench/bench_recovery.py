@@ -36,8 +36,9 @@ def measure(Ns=(40, 100), runs=3, limited_memory=False, verbose=True, modes=(Fal
 
     base = load_recovery_problem(ROOT / "problems" / "recovery_min_altitude.toml")
     model = SpinModel(base.aircraft)
+    Ns = list(Ns)  # read twice below
     configs = [(n, "exact", m) for n in Ns for m in modes] + \
-        ([(list(Ns)[0], "limited-memory", False)] if limited_memory else [])
+        ([(Ns[0], "limited-memory", False)] if limited_memory else [])
     rec = {c: {"times": [], "walls": [], "iters": [], "lost": [], "kinds": [], "objs": [], "trusted": None,
                "mismatch": {}} for c in configs}
     for k in range(runs):
