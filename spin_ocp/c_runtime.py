@@ -143,8 +143,93 @@ ROW_MACRO = """#define SPIN_OCP_TTV_ROW(M) \\
   }
 """
 
-VERSION = "tensor_ttv loops 2.1 (rows by axis 1), hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
+VERSION = "tensor_ttv loops 2.1 (rows by axis 1), mtimes_dense sums in registers 1, hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
 MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
+
+
+#: CasADi's dense product z += x y (or x' y with ``tr``; casadi 3.8), as it appears in the generated C
+PLAIN_MTIMES = """void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int ncol_x,
+    const casadi_real* y, casadi_int ncol_y, casadi_real* z, casadi_int tr) {
+  casadi_int i, j, k;
+  if (tr) {
+    for (i=0; i<ncol_y; ++i) {
+      for (j=0; j<ncol_x; ++j) {
+        for (k=0; k<nrow_x; ++k) {
+          z[j + i*ncol_x] += x[k + j*nrow_x] * y[k + i*nrow_x];
+        }
+      }
+    }
+  } else {
+    for (i=0; i<ncol_y; ++i) {
+      for (j=0; j<nrow_x; ++j) {
+        for (k=0; k<ncol_x; ++k) {
+          z[j + i*nrow_x] += x[j + k*nrow_x] * y[k + i*ncol_x];
+        }
+      }
+    }
+  }
+}
+"""
+
+#: the same product with each output's sum in a register, four rows of x at a time: every output
+#: still starts from its old value and adds its products in CasADi's order (k ascending), so the
+#: results are bit for bit the same. CasADi's calls (2 x 17 spline coefficients times 17 basis
+#: values, 3 x 3 rotations, ...) never overlap z with x or y; where they would, CasADi's loops run
+REGISTER_MTIMES = """#define SPIN_OCP_OVERLAP(a, na, b, nb) ((unsigned long long) (a) < (unsigned long long) ((b) + (nb)) && (unsigned long long) (b) < (unsigned long long) ((a) + (na)))
+void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int ncol_x,
+    const casadi_real* y, casadi_int ncol_y, casadi_real* z, casadi_int tr) {
+  /* spin_ocp: CasADi's dense product with the sums in registers; same products in the same order */
+  casadi_int i, j, k, nz;
+  const casadi_real *yi, *xj;
+  casadi_real *zi, a0, a1, a2, a3, yk;
+  nz = (tr ? ncol_x : nrow_x) * ncol_y;
+  if (SPIN_OCP_OVERLAP(z, nz, x, nrow_x * ncol_x) || SPIN_OCP_OVERLAP(z, nz, y, (tr ? nrow_x : ncol_x) * ncol_y)) {
+    spin_ocp_mtimes_dense_plain(x, nrow_x, ncol_x, y, ncol_y, z, tr);
+    return;
+  }
+  if (tr) {  /* z[j, i] += column j of x . column i of y */
+    for (i = 0; i < ncol_y; ++i) {
+      yi = y + i * nrow_x;
+      zi = z + i * ncol_x;
+      for (j = 0; j < ncol_x; ++j) {
+        xj = x + j * nrow_x;
+        a0 = zi[j];
+        for (k = 0; k < nrow_x; ++k) a0 += xj[k] * yi[k];
+        zi[j] = a0;
+      }
+    }
+    return;
+  }
+  for (i = 0; i < ncol_y; ++i) {  /* column i of z += x times column i of y, rows 4, 2, 1 at a time */
+    yi = y + i * ncol_x;
+    zi = z + i * nrow_x;
+    for (j = 0; j + 4 <= nrow_x; j += 4) {
+      a0 = zi[j]; a1 = zi[j + 1]; a2 = zi[j + 2]; a3 = zi[j + 3];
+      for (k = 0; k < ncol_x; ++k) {
+        xj = x + j + k * nrow_x;
+        yk = yi[k];
+        a0 += xj[0] * yk; a1 += xj[1] * yk; a2 += xj[2] * yk; a3 += xj[3] * yk;
+      }
+      zi[j] = a0; zi[j + 1] = a1; zi[j + 2] = a2; zi[j + 3] = a3;
+    }
+    if (j + 2 <= nrow_x) {
+      a0 = zi[j]; a1 = zi[j + 1];
+      for (k = 0; k < ncol_x; ++k) {
+        xj = x + j + k * nrow_x;
+        yk = yi[k];
+        a0 += xj[0] * yk; a1 += xj[1] * yk;
+      }
+      zi[j] = a0; zi[j + 1] = a1;
+      j += 2;
+    }
+    if (j < nrow_x) {
+      a0 = zi[j];
+      for (k = 0; k < ncol_x; ++k) a0 += x[j + k * nrow_x] * yi[k];
+      zi[j] = a0;
+    }
+  }
+}
+"""
 
 
 def _recursive_fallback() -> str:
@@ -182,6 +267,16 @@ def with_hot_helpers(c_text: str) -> str:
         return c_text
     at = marked.find("SPIN_OCP_HOT\n")
     return marked[:at] + HOT_MACRO + marked[at:] + c_text[end:]
+
+
+def with_register_products(c_text: str) -> tuple[str, bool]:
+    """``(text, replaced)``: ``c_text`` with CasADi's ``casadi_mtimes_dense`` replaced by
+    :data:`REGISTER_MTIMES` (CasADi's loops kept under another name for overlapping arguments),
+    or unchanged (``replaced`` False) where the routine is absent or differs."""
+    if c_text.count(PLAIN_MTIMES) != 1:
+        return c_text, False
+    plain = PLAIN_MTIMES.replace("void casadi_mtimes_dense(", "static void spin_ocp_mtimes_dense_plain(", 1)
+    return c_text.replace(PLAIN_MTIMES, plain + "\n" + REGISTER_MTIMES, 1), True
 
 
 def with_loop_contraction(c_text: str) -> tuple[str, bool]:

@@ -455,6 +455,49 @@ def test_loop_contraction_leaves_other_text_alone():
 
 
 @needs_cc
+def test_register_products_are_bit_for_bit_casadis_loops(tmp_path):
+    """The dense product with its sums in registers gives CasADi's loops' z exactly, for both
+    orientations, shapes with 1 to 9 rows (the 4-, 2- and 1-row blocks), and arguments that
+    overlap z (where CasADi's own loops must run: their result depends on the overlap)."""
+    import ctypes
+    import subprocess
+
+    from spin_ocp.c_runtime import PLAIN_MTIMES, with_register_products
+
+    new, replaced = with_register_products("#include <math.h>\n" + PLAIN_MTIMES)
+    assert replaced
+    ref = PLAIN_MTIMES.replace("void casadi_mtimes_dense(", "void reference_mtimes(", 1)
+    src, lib = tmp_path / "mt.c", tmp_path / "libmt.so"
+    src.write_text("typedef double casadi_real;\ntypedef long long int casadi_int;\n" + new + ref)
+    subprocess.run(list(cc.find_compiler().command) + ["-O3", "-fPIC", "-shared", str(src), "-o", str(lib)],
+                   check=True, capture_output=True)
+    so = ctypes.CDLL(str(lib))
+    dp, ll = ctypes.POINTER(ctypes.c_double), ctypes.c_longlong
+    for fn in (so.casadi_mtimes_dense, so.reference_mtimes):
+        fn.argtypes, fn.restype = [dp, ll, ll, dp, ll, dp, ll], None
+
+    def run(fn, buf, ix, iy, iz, nr, nc, ny, tr):
+        b = buf.copy()
+        at = b.ctypes.data_as(dp)
+        fn(ctypes.cast(ctypes.addressof(at.contents) + 8 * ix, dp), nr, nc,
+           ctypes.cast(ctypes.addressof(at.contents) + 8 * iy, dp), ny,
+           ctypes.cast(ctypes.addressof(at.contents) + 8 * iz, dp), tr)
+        return b
+
+    rng = np.random.default_rng(3)
+    for nr, nc, ny, tr in [(2, 17, 1, 0), (1, 17, 1, 0), (17, 2, 1, 0), (2, 1, 17, 0), (3, 3, 1, 0), (6, 5, 1, 0),
+                           (34, 4, 1, 0), (9, 4, 3, 0), (5, 7, 2, 1), (1, 1, 1, 1), (7, 3, 4, 1)]:
+        nx, ny_el, nz = nr * nc, (nr if tr else nc) * ny, (nc if tr else nr) * ny
+        buf = rng.normal(size=nx + ny_el + nz) * 10.0 ** rng.integers(-8, 8, nx + ny_el + nz)
+        apart = (0, nx, nx + ny_el)  # x, y, z one after another
+        for ix, iy, iz in [apart, (0, nx, max(nx - 1, 0)), (nz // 2, nz // 2 + nx, 0)]:  # then z overlapping x
+            a = run(so.casadi_mtimes_dense, buf, ix, iy, iz, nr, nc, ny, tr)
+            b = run(so.reference_mtimes, buf, ix, iy, iz, nr, nc, ny, tr)
+            assert np.array_equal(a, b), (nr, nc, ny, tr, ix, iy, iz)
+    assert with_register_products("int f(void);\n") == ("int f(void);\n", False)
+
+
+@needs_cc
 def test_hot_helpers_marked_and_bit_for_bit(tmp_path):
     """The B-spline and dense-product helpers are marked -O3 (their definitions only, the macro
     once); the marked library (here with its AVX2 clones where the CPU has AVX2) gives exactly the
