@@ -90,6 +90,37 @@ def test_nlp_alpha_dot_iterations_follow_the_sideslip_limit(problem):
         nlp_iterations(at(89.9))
 
 
+def test_fixed_thrust_enters_the_nlp_as_its_number(problem, model):
+    """With thrust = "fixed" the dynamics read the spin's thrust itself: the constraints are the
+    same function as with the thrust variables in them (where those sit at their pinned value),
+    and the Hessian of the Lagrangian has no entry in a thrust row (the thrust rates' only
+    entries are the rate regulariser's, with themselves and the final time); with thrust =
+    "free" the dynamics bring thrust entries in."""
+    import dataclasses
+
+    from spin_ocp.recovery import baselines as bl
+    from spin_ocp.recovery.transcription import NC, NX, build_nlp, nlp_model
+
+    small = problem.with_options(N=6, compile=False)
+    spin = bl.initial_spin_state(model, small.initial)
+    fixed = build_nlp(small, spin.x, spin.u, nlp_model(small), say=None)
+    free = build_nlp(dataclasses.replace(small, thrust="free"), spin.x, spin.u, nlp_model(small), say=None)
+    nb, N = NX + 2 * NC, small.options.N
+    thrust = [k * nb + NX + NC - 1 for k in range(N)] + [nb * N + NX + NC - 1]
+    thrust_rate = [k * nb + NX + 2 * NC - 1 for k in range(N)]
+    rng = np.random.default_rng(0)
+    w = np.clip(fixed.pack(np.tile(spin.x, (N + 1, 1)), np.tile(spin.u, (N + 1, 1)),
+                           np.zeros((N, NC)), 5.0) * (1 + 0.01 * rng.normal(size=fixed.n_w)), fixed.lbw, fixed.ubw)
+    w[thrust + thrust_rate] = fixed.pack(np.tile(spin.x, (N + 1, 1)), np.tile(spin.u, (N + 1, 1)), np.zeros((N, NC)), 5.0)[thrust + thrust_rate]
+    assert np.array_equal(np.asarray(fixed.g_fn(w)), np.asarray(free.g_fn(w)))
+    for nlp, touched in ((fixed, False), (free, True)):
+        pairs = set(zip(*nlp.solver.get_function("nlp_hess_l").sparsity_out(0).get_triplet()))
+        assert any(i in thrust or j in thrust for i, j in pairs) is touched
+        rate_pairs = {(i, j) for i, j in pairs if i in thrust_rate or j in thrust_rate}
+        regulariser = {(i, j) for i, j in rate_pairs if {i, j} <= set(thrust_rate) | {nlp.idx_T}}
+        assert (rate_pairs == regulariser) is not touched
+
+
 def test_optimum_beats_the_baselines(result, model):
     s = result.summary()
     assert s["ipopt_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")

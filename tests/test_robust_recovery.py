@@ -38,6 +38,7 @@ def test_robust_section_is_read(aircraft):
     ('objective = "worst"', 'objective = "max"', "objective 'max' unknown"),
     ("seed = 0", "seeds = 0", "unknown key(s) ['seeds'] in [robust]"),
     ("sigma_scale = 1.0", "sigma_scale = 0.0", "sigma_scale must be > 0"),
+    ('thrust = "fixed"', 'thrust = "free"', "a [robust] recovery holds the thrust at the spin's thrust"),
 ])
 def test_bad_robust_section(tmp_path, aircraft, old, new, what):
     from spin_ocp.recovery.problem import load_recovery_problem

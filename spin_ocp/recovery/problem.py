@@ -171,6 +171,9 @@ class RecoveryProblem:
             raise ProblemFileError(f"need 0 < T_min_s < T_max_s, got {self.T_min_s}, {self.T_max_s}")
         if self.thrust not in ("fixed", "free"):
             raise ProblemFileError(f"thrust must be 'fixed' or 'free', got {self.thrust!r}")
+        if self.robust is not None and self.thrust != "fixed":
+            raise ProblemFileError("a [robust] recovery holds the thrust at the spin's thrust: set thrust = \"fixed\" "
+                                   "(thrust = \"free\" is solved by spin-ocp recover, without [robust])")
         if self.options.N < 4 or self.options.substeps < 1:
             raise ProblemFileError("need N >= 4 intervals and substeps >= 1")
         for k, v in self.options.resim_tolerance.items():

@@ -36,7 +36,7 @@ from ..errors import SpinOcpError
 from ..units import G0
 from . import baselines as bl
 from .transcription import (ALT_SCALE, C_SCALE, NC, NX, R_SCALE, SLACK_NAMES, SLACK_SCALE, STATE_BOX, T_SCALE,
-                            X_SCALE, Z_SCALE, interval_function, nlp_iterations)
+                            X_SCALE, Z_SCALE, interval_function, nlp_iterations, thrust_as_constant)
 
 RHO_SOFT = 100.0
 SLACK_TOL = 1e-4
@@ -170,6 +170,8 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
     z, tau = wp[idx["z"]], wp[idx["tau"]]
     S = ca.reshape(wp[idx["s"]], ns, K)
     h = T / N
+    u0 = scenarios[0].spin.u
+    Cdyn, Rdyn, Cdyn_all = thrust_as_constant(problem, u0, C[:, :N], R, C)  # the thrust is held (fixed)
     g, lbg, ubg = [], [], []
 
     def add(expr, lo, hi):
@@ -187,10 +189,10 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
     for k, sc in enumerate(scenarios):
         X = Xall[:, k * (N + 1):(k + 1) * (N + 1)]
         phi = interval_function(sc.nlp_model, opt.substeps, "rk4")
-        Xn, _ = phi.map(N)(X[:, :N], C[:, :N], R, h)
+        Xn, _ = phi.map(N)(X[:, :N], Cdyn, Rdyn, h)
         add((Xn - X[:, 1:]) / ca.DM(X_SCALE), 0.0, 0.0)
         nz_f = ca.Function("nz", [xs, us], [-sc.nlp_model.aero_force(xs, us)[2] / (m * G0)])
-        add(nz_f.map(N)(X[:, 1:], C[:, 1:]), n_min, n_max)
+        add(nz_f.map(N)(X[:, 1:], Cdyn_all[:, 1:]), n_min, n_max)
         add((X[IX["altitude"], :] - z[k]) / ALT_SCALE, 0.0, np.inf)
         xN, s = X[:, N], S[:, k]
         hdot = altitude_rate(xN)
@@ -210,7 +212,6 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
     J = main + problem.time_weight * T + reg + penalty
     # bounds
     lim, pl = problem.control_limits(), problem.path
-    u0 = scenarios[0].spin.u
     th = float(u0[3])
     c_lo = np.array([lim["de"][0], lim["dr"][0], lim["da"][0], th])
     c_hi = np.array([lim["de"][1], lim["dr"][1], lim["da"][1], th])
