@@ -6,7 +6,8 @@ Decision variables, interleaved and scaled (physical = scale * variable):
 
 X_k the 13-state at node k, C_k the 4 controls (de, dr, da, thrust) *as states*, R_k their rates
 held constant on interval k (so the controls are piecewise linear and the rate limits are simple
-bounds on R_k), T the free final time (h = T/N), z the lowest altitude (epigraph of the
+bounds on R_k; a fixed thrust keeps its variables, pinned by their bounds, while the dynamics
+read the number itself), T the free final time (h = T/N), z the lowest altitude (epigraph of the
 min-altitude-loss objective: h_k >= z at every node), s >= 0 five slacks of the terminal
 conditions (alpha, |p|, |q|, |r|, gamma), used by the soft homotopy stage and fixed to 0 in the
 hard one. The solver's parameters are p = (rho, h0): the slack penalty weight and the initial
