@@ -108,10 +108,9 @@ def test_fixed_thrust_enters_the_nlp_as_its_number(problem, model):
     nb, N = NX + 2 * NC, small.options.N
     thrust = [k * nb + NX + NC - 1 for k in range(N)] + [nb * N + NX + NC - 1]
     thrust_rate = [k * nb + NX + 2 * NC - 1 for k in range(N)]
-    rng = np.random.default_rng(0)
-    w = np.clip(fixed.pack(np.tile(spin.x, (N + 1, 1)), np.tile(spin.u, (N + 1, 1)),
-                           np.zeros((N, NC)), 5.0) * (1 + 0.01 * rng.normal(size=fixed.n_w)), fixed.lbw, fixed.ubw)
-    w[thrust + thrust_rate] = fixed.pack(np.tile(spin.x, (N + 1, 1)), np.tile(spin.u, (N + 1, 1)), np.zeros((N, NC)), 5.0)[thrust + thrust_rate]
+    held = fixed.pack(np.tile(spin.x, (N + 1, 1)), np.tile(spin.u, (N + 1, 1)), np.zeros((N, NC)), 5.0)
+    w = np.clip(held * (1 + 0.01 * np.random.default_rng(0).normal(size=fixed.n_w)), fixed.lbw, fixed.ubw)
+    w[thrust + thrust_rate] = held[thrust + thrust_rate]  # the thrust where its bounds pin it
     assert np.array_equal(np.asarray(fixed.g_fn(w)), np.asarray(free.g_fn(w)))
     for nlp, touched in ((fixed, False), (free, True)):
         pairs = set(zip(*nlp.solver.get_function("nlp_hess_l").sparsity_out(0).get_triplet()))
