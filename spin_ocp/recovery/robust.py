@@ -171,7 +171,7 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
     S = ca.reshape(wp[idx["s"]], ns, K)
     h = T / N
     u0 = scenarios[0].spin.u
-    Cdyn, Rdyn, Cdyn_all = thrust_as_constant(problem, u0, C[:, :N], R, C)  # the thrust is held (fixed)
+    Cdyn, Rdyn = thrust_as_constant(problem, u0, C, R)  # a [robust] problem's thrust is fixed
     g, lbg, ubg = [], [], []
 
     def add(expr, lo, hi):
@@ -189,10 +189,10 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
     for k, sc in enumerate(scenarios):
         X = Xall[:, k * (N + 1):(k + 1) * (N + 1)]
         phi = interval_function(sc.nlp_model, opt.substeps, "rk4")
-        Xn, _ = phi.map(N)(X[:, :N], Cdyn, Rdyn, h)
+        Xn, _ = phi.map(N)(X[:, :N], Cdyn[:, :N], Rdyn, h)
         add((Xn - X[:, 1:]) / ca.DM(X_SCALE), 0.0, 0.0)
         nz_f = ca.Function("nz", [xs, us], [-sc.nlp_model.aero_force(xs, us)[2] / (m * G0)])
-        add(nz_f.map(N)(X[:, 1:], Cdyn_all[:, 1:]), n_min, n_max)
+        add(nz_f.map(N)(X[:, 1:], Cdyn[:, 1:]), n_min, n_max)
         add((X[IX["altitude"], :] - z[k]) / ALT_SCALE, 0.0, np.inf)
         xN, s = X[:, N], S[:, k]
         hdot = altitude_rate(xN)

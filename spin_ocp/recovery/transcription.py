@@ -91,16 +91,15 @@ def interval_function(model, substeps, integrator="rk4") -> ca.Function:
     return ca.Function("shoot_cvodes", [x, c, r, h], [zf[:NX], zf[NX:]], ["x", "c", "r", "h"], ["xn", "cn"])
 
 
-def thrust_as_constant(problem, u0, Ck, Rk, Call):
-    """(controls, rates, controls at every node) as the dynamics see them: with ``thrust =
-    "fixed"`` the thrust row is the spin's thrust ``u0[3]`` and its rate 0 (the same values its
-    variables are pinned to), otherwise the variables themselves."""
+def thrust_as_constant(problem, u0, C, R):
+    """(controls at the nodes, rates) as the dynamics see them: with ``thrust = "fixed"`` the
+    thrust row is the spin's thrust ``u0[3]`` and its rate 0 (the values its variables are pinned
+    to), otherwise the variables themselves."""
     if problem.thrust != "fixed":
-        return Ck, Rk, Call
+        return C, R
     thrust = float(u0[3])
-    return (ca.vertcat(Ck[:NC - 1, :], ca.DM.ones(1, Ck.shape[1]) * thrust),
-            ca.vertcat(Rk[:NC - 1, :], ca.DM.zeros(1, Rk.shape[1])),
-            ca.vertcat(Call[:NC - 1, :], ca.DM.ones(1, Call.shape[1]) * thrust))
+    return (ca.vertcat(C[:NC - 1, :], ca.DM.ones(1, C.shape[1]) * thrust),
+            ca.vertcat(R[:NC - 1, :], ca.DM.zeros(1, R.shape[1])))
 
 
 @dataclass
@@ -187,11 +186,11 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
     h = T / N
     # a fixed thrust enters the dynamics as the number it is fixed to (its variables stay, pinned by
     # their bounds): the Hessian then carries no directions for it (18 instead of 20 per interval)
-    Cdyn, Rdyn, Cdyn_all = thrust_as_constant(problem, u0, Ck, Rk, Call)
+    Cdyn, Rdyn = thrust_as_constant(problem, u0, Call, Rk)
     # CasADi threads on the virtual machine; the generated C of a thread map runs its halves on
     # POSIX threads too, so the compiled solver uses the cores as well
     pmap = phi.map(N, "thread", opt.threads) if (opt.threads > 1 and opt.integrator == "rk4") else phi.map(N)
-    Xn, Cn = pmap(Xk, Cdyn, Rdyn, h)
+    Xn, Cn = pmap(Xk, Cdyn[:, :N], Rdyn, h)
     cont_x = (Xn - Xall[:, 1:]) / ca.DM(X_SCALE)
     cont_c = (Cn - Call[:, 1:]) / ca.DM(C_SCALE)
     g_parts, labels, lbg, ubg = [], [], [], []
@@ -217,7 +216,7 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
 
     nz_f = ca.Function("nz", [xs, us], [-model.aero_force(xs, us)[2] / (problem.aircraft.mass.mass_kg * G0)])
     n_min, n_max, v_max = problem.envelope()
-    nz_nodes = nz_f.map(N)(Xall[:, 1:], Cdyn_all[:, 1:])
+    nz_nodes = nz_f.map(N)(Xall[:, 1:], Cdyn[:, 1:])
     add(nz_nodes, [f"load factor nz in [{n_min:g}, {n_max:g}] at node {k}" for k in range(1, N + 1)], n_min, n_max)
     if problem.objective == "min_altitude_loss":
         add((Xall[IX["altitude"], :] - z) / ALT_SCALE, [f"altitude >= lowest altitude at node {k}"
