@@ -45,3 +45,12 @@ class TrimError(SpinOcpError):
 
 class ConvergenceError(SpinOcpError):
     """An iterative solve did not converge."""
+
+
+class DepartureError(SpinOcpError):
+    """A simulated flight left the sideslip envelope the model is built for (a departure);
+    ``t_s`` is when (the first output point with |beta| above the limit)."""
+
+    def __init__(self, message, t_s=None):
+        super().__init__(message)
+        self.t_s = t_s

@@ -23,6 +23,10 @@ deviation seen is recorded in ``metadata['quat_norm_max_dev']``).
 Stopping. ``stop`` is an optional callable ``(t, x, y) -> bool array`` evaluated at the output
 points of each chunk; the simulation ends at the first output point where it is true (the event
 is located to the output resolution ``dt_out``; use a small ``dt_out`` for a sharp event time).
+``beta_limit`` (rad) ends the run the same way at the first output point with |beta| above it: a
+*departure* from the sideslip envelope the model is built for (``dynamics.BETA_BOUND``), recorded
+in ``metadata['departed_at_s']``; the chunks are then at most :data:`DEPARTURE_CHUNK_S` long, so a
+tumbling flight, which CVODES can take minutes to follow, ends within that of leaving.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from .errors import ControlLimitError, SpinOcpError
 from .units import DEG, FT, KT
 
 _SURFACES = ("de", "dr", "da")
+DEPARTURE_CHUNK_S = 1.0  #: longest chunk, s, between the departure checks of a run with ``beta_limit``
 
 
 # ------------------------------------------------------------------------------------------------
@@ -299,18 +304,22 @@ def _dae_function(model):
 
 
 def simulate(model, x0, schedule, t_final, dt_out=0.05, rtol=1e-8, atol=1e-8, chunk_s=10.0,
-             stop=None, progress=None, max_num_steps=200000) -> Trajectory:
+             stop=None, progress=None, max_num_steps=200000, beta_limit=None) -> Trajectory:
     """Integrate ``model`` from ``x0`` under ``schedule`` (a :class:`ControlSchedule`) to t_final.
 
     Returns a :class:`Trajectory` sampled at multiples of ``dt_out`` and at ``t_final`` (or at the
-    stop point). ``progress(t, x)`` is called after each chunk (at most ``chunk_s`` simulated
-    seconds). Raises :class:`SpinOcpError` if CVODES fails, with the time reached.
+    stop or departure point: ``stop`` and ``beta_limit`` rad, see the module). ``progress(t, x)`` is
+    called after each chunk (at most ``chunk_s`` simulated seconds). Raises :class:`SpinOcpError`
+    if CVODES fails, with the time reached.
     """
     from . import validation as check
 
     t_final = check.number("t_final", t_final, 0.0, unit="s", open_lo=True)
     dt_out = check.number("dt_out", dt_out, 0.0, unit="s", open_lo=True)
     rtol = check.number("rtol", rtol, 0.0, 1e-2, open_lo=True)
+    if beta_limit is not None:
+        beta_limit = check.number("beta_limit", beta_limit, 0.0, np.pi / 2, unit="rad", open_lo=True)
+        chunk_s = min(chunk_s, DEPARTURE_CHUNK_S)
     x0 = check.state("x0", x0).copy()
     if not np.linalg.norm(x0[6:10]) > 0:
         raise check.InputError("x0[6:10] = 0: the attitude quaternion is zero; allowed: a non-zero quaternion")
@@ -321,7 +330,7 @@ def simulate(model, x0, schedule, t_final, dt_out=0.05, rtol=1e-8, atol=1e-8, ch
     opts = {"reltol": rtol, "abstol": atol, "max_num_steps": max_num_steps, "disable_internal_warnings": True}
     wall0 = time.perf_counter()
     ts, xs = [0.0], [x0.copy()]
-    xk, qdev, stopped_at = x0.copy(), 0.0, None
+    xk, qdev, stopped_at, departed_at = x0.copy(), 0.0, None, None
     n_out = dt_out
     for a, b, ua, slope in schedule.segments(t_final):
         cur = a
@@ -345,13 +354,18 @@ def simulate(model, x0, schedule, t_final, dt_out=0.05, rtol=1e-8, atol=1e-8, ch
             is_out = np.array([abs(g / n_out - round(g / n_out)) < 1e-7 or abs(g - t_final) < 1e-12
                                for g in grid])
             g_arr = np.array(grid)
-            if stop is not None and is_out.any():
-                y_chunk = _outputs(model, X[is_out], schedule.value(g_arr[is_out]))
-                hit = np.nonzero(np.asarray(stop(g_arr[is_out], X[is_out], y_chunk), bool))[0]
+            if (stop is not None or beta_limit is not None) and is_out.any():
+                gone = _departed(X[is_out], beta_limit)
+                ends = gone.copy()
+                if stop is not None:
+                    y_chunk = _outputs(model, X[is_out], schedule.value(g_arr[is_out]))
+                    ends |= np.asarray(stop(g_arr[is_out], X[is_out], y_chunk), bool)
+                hit = np.nonzero(ends)[0]
                 if hit.size:
                     last = np.nonzero(is_out)[0][hit[0]]
                     is_out[last + 1:] = False
                     stopped_at = float(g_arr[last])
+                    departed_at = stopped_at if gone[hit[0]] else None
             ts.extend(g_arr[is_out].tolist())
             xs.extend(X[is_out])
             xk = X[-1].copy()
@@ -368,10 +382,18 @@ def simulate(model, x0, schedule, t_final, dt_out=0.05, rtol=1e-8, atol=1e-8, ch
     y_arr = _outputs(model, x_arr, u_arr)
     ac = model.aircraft
     meta = {"integrator": "cvodes", "rtol": rtol, "atol": atol, "dt_out_s": dt_out,
-            "t_final_s": float(t_arr[-1]), "stopped_at_s": stopped_at,
+            "t_final_s": float(t_arr[-1]), "stopped_at_s": stopped_at, "departed_at_s": departed_at,
+            "beta_limit_deg": None if beta_limit is None else beta_limit / DEG,
             "quat_norm_max_dev": qdev, "wall_time_s": time.perf_counter() - wall0,
             "rate_limited_controls": schedule.rate_limited, "aircraft": ac.name}
     return Trajectory(t_arr, x_arr, u_arr, y_arr, ac.label, ac.provenance, meta)
+
+
+def _departed(X, beta_limit):
+    """Per row of states X: |beta| above ``beta_limit`` rad (all False without a limit)."""
+    if beta_limit is None:
+        return np.zeros(X.shape[0], bool)
+    return np.abs(X[:, IX["beta"]]) > beta_limit
 
 
 def _outputs(model, X, U):

@@ -116,3 +116,40 @@ def test_validation_reports_each_tenth_of_the_draws_where_no_bar_is_drawn():
     with progress_enabled(True):
         _progress_lines(quiet.append, chunks, 198, 0.0)(40)
     assert quiet == []
+
+
+def test_a_departing_flight_ends_where_it_leaves_the_sideslip_envelope(model, monkeypatch):
+    """A run with ``beta_limit`` ends at the first output point past it (the same flight as
+    without the limit up to there), the standard recovery raises DepartureError, and the
+    validation counts the flight as departed and not recovered."""
+    from spin_ocp.dynamics import BETA_BOUND, IX
+    from spin_ocp.errors import DepartureError, InputError
+    from spin_ocp.recovery import baselines as bl
+    from spin_ocp.recovery import robust
+    from spin_ocp.recovery.problem import load_recovery_problem
+
+    problem = load_recovery_problem(ROBUST)
+    spin = bl.initial_spin_state(model, problem.initial)
+    std = bl.standard_recovery(model, problem, spin, beta_limit=BETA_BOUND)  # the nominal tables stay inside
+    assert std.sim.metadata["departed_at_s"] is None and std.time_to_level_s > 0
+    beta = np.abs(std.sim.x[:, IX["beta"]])
+    limit = 0.5 * (beta[0] + beta.max())  # crossed during the recovery, not at its start
+    first = float(std.sim.t[np.argmax(beta > limit)])
+    cut = bl.simulate_piecewise_linear(model, spin.x, std.knots_t, std.knots_u, 60.0, beta_limit=limit)
+    assert abs(cut.metadata["departed_at_s"] - first) <= 0.05 + 1e-9 and cut.t[-1] == cut.metadata["departed_at_s"]
+    assert abs(cut.x[-1, IX["beta"]]) > limit and np.all(np.abs(cut.x[:-1, IX["beta"]]) <= limit)
+    n = min(cut.t.size, std.sim.t.size) - 1
+    assert np.allclose(cut.x[:n], std.sim.x[:n], rtol=1e-5, atol=1e-5)
+
+    tight = 0.5 * abs(spin.x[IX["beta"]])  # the spin itself is outside it: departs at once
+    with pytest.raises(DepartureError, match=r"departed at t = 0\.05 s") as exc:
+        bl.standard_recovery(model, problem, spin, beta_limit=tight)
+    assert exc.value.t_s == pytest.approx(0.05)
+    monkeypatch.setattr(robust, "BETA_BOUND", tight)
+    ok, lost, t, departed = robust._fly(problem, model, spin, std.knots_t, std.knots_u)
+    assert (ok, departed, t) == (False, True, pytest.approx(0.05)) and np.isnan(lost)
+    rows = [{"s": (True, 300.0, 9.0, False)}, {"s": (ok, lost, t, departed)}, None, {"s": (False, np.nan, np.nan, False)}]
+    st = robust.validation_statistics(rows, ["s"])["s"]
+    assert (st["recovered"], st["departed"], st["draws"]) == (1, 1, 3)
+    with pytest.raises(InputError, match="beta_limit"):
+        bl.simulate_piecewise_linear(model, spin.x, std.knots_t, std.knots_u, 60.0, beta_limit=-0.1)

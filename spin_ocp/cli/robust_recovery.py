@@ -29,7 +29,7 @@ def cmd_robust_recovery(args):
 
     import numpy as np
 
-    from ..dynamics import CONTROL_NAMES
+    from ..dynamics import BETA_BOUND, CONTROL_NAMES
     from ..errors import ProblemFileError
     from ..plots.robust import plot_robust_validation
     from ..recovery.problem import load_recovery_problem
@@ -66,7 +66,7 @@ def cmd_robust_recovery(args):
             closer()
     stats = val["stats"]
     for name, st in stats.items():
-        print(f"{name}: recovered {st['recovered']}/{st['draws']}, altitude lost median "
+        print(f"{name}: recovered {st['recovered']}/{st['draws']} (departed {st['departed']}), altitude lost median "
               f"{st['altitude_lost_median_all_m']:.1f} m, 95th percentile {st['altitude_lost_p95_all_m']:.1f} m")
     acc = {"robust_p95_below_nominal_p95": stats["robust_optimum"]["altitude_lost_p95_all_m"]
            < stats["nominal_optimum"]["altitude_lost_p95_all_m"],
@@ -81,7 +81,9 @@ def cmd_robust_recovery(args):
         "robust_optimum": robust.summary(), "validation": {k: v for k, v in val.items() if k != "rows"},
         "validation_seed": seed, "where": where, "acceptance": acc,
         "recovered_definition": "before [baselines] t_max_s: gamma >= gamma_min, alpha <= alpha_max and yaw rate "
-                                "|r| below the standard stop rate; open-loop schedules hold their last controls"})
+                                "|r| below the standard stop rate; open-loop schedules hold their last controls",
+        "departed_definition": f"|beta| above {BETA_BOUND / DEG:g} deg (the model's sideslip envelope): the "
+                               "flight ends there, not recovered"})
     for name, (t, u) in (("nominal", schedules["nominal_optimum"]), ("robust", schedules["robust_optimum"])):
         u = np.asarray(u)
         cols = {"time_s": t}
@@ -93,6 +95,7 @@ def cmd_robust_recovery(args):
     for name in schedules:
         cols[f"{name}_recovered"] = [np.nan if r is None else float(r[name][0]) for r in val["rows"]]
         cols[f"{name}_altitude_lost_m"] = [np.nan if r is None else r[name][1] for r in val["rows"]]
+        cols[f"{name}_departed"] = [np.nan if r is None else float(r[name][3]) for r in val["rows"]]
     write_csv(out / "validation.csv", cols)
     plot_robust_validation({k: v for k, v in schedules.items() if k != "standard"}, val,
                            out / "robust_validation.png", problem.aircraft.label)

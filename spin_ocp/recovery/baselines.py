@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ControlLimitError, SpinOcpError, TrimError
+from ..errors import ControlLimitError, DepartureError, SpinOcpError, TrimError
 from ..spin.trim import pro_spin_sign, spin_trim
 from ..units import DEG
 
@@ -77,12 +77,13 @@ def initial_spin_state(model, initial) -> SpinStart:
 
 # ---- adaptive simulation under piecewise-linear controls ---------------------------------------
 def simulate_piecewise_linear(model, x0, knots_t, knots_u, t_final, dt_out=0.05, label="",
-                              stop=None, rtol=1e-8, atol=1e-8):
+                              stop=None, rtol=1e-8, atol=1e-8, beta_limit=None):
     """Integrate the full model (adaptive CVODES, :func:`spin_ocp.simulate.simulate`) under
     controls linear between knots (``knots_u`` k x 4 at ``knots_t``; held after the last).
 
     The knots are used as given (no further rate limiting: callers build them rate-limited).
-    ``stop(t, x, y)`` (per output point, scalars) may end the run early.
+    ``stop(t, x, y)`` (per output point, scalars) may end the run early, and so does a departure
+    past ``beta_limit`` rad (``metadata['departed_at_s']``; see :func:`spin_ocp.simulate.simulate`).
     Returns the :class:`spin_ocp.simulate.Trajectory` (t, x, u, y).
     """
     from ..simulate import ControlSchedule, simulate
@@ -96,7 +97,7 @@ def simulate_piecewise_linear(model, x0, knots_t, knots_u, t_final, dt_out=0.05,
         return np.array([bool(stop(ti, xi, yi)) for ti, xi, yi in zip(np.atleast_1d(t), X, Y)])
 
     traj = simulate(model, x0, sched, t_final, dt_out=dt_out, rtol=rtol, atol=atol,
-                    stop=None if stop is None else vstop)
+                    stop=None if stop is None else vstop, beta_limit=beta_limit)
     traj.metadata["label"] = label
     return traj
 
@@ -172,6 +173,13 @@ def _finish(name, sim, kt, ku, stop_rate, gamma_min, description):
     return Baseline(name, sim, np.asarray(kt), np.asarray(ku), float(sim.x[0, 12] - h), t_lvl, t_stop, description)
 
 
+def _raise_if_departed(sim, what):
+    t_dep = sim.metadata.get("departed_at_s")
+    if t_dep is not None:
+        raise DepartureError(f"{what}: departed at t = {t_dep:.2f} s (|beta| above "
+                             f"{sim.metadata['beta_limit_deg']:.0f} deg, the model's sideslip envelope)", t_dep)
+
+
 def _stop_when_level(gamma_min, t_min=0.5):
     from ..dynamics import IY
 
@@ -189,10 +197,11 @@ def _baseline_control(value, name, lim, key):
     return float(value)
 
 
-def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
+def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05, beta_limit=None) -> Baseline:
     """Standard recovery (PARE): ailerons neutral and full anti-spin rudder at once, stick forward
     ``standard_de_delay_s`` later, controls neutral once the rotation stops (yaw rate |r| < standard_stop_rate), then pull out with
-    ``standard_pull_de`` until level flight. Controls move at the rate limits."""
+    ``standard_pull_de`` until level flight. Controls move at the rate limits.
+    With ``beta_limit`` (rad), a flight whose |beta| passes it raises :class:`DepartureError`."""
     bo, rl = problem.baselines, problem.control_rate_limits()
     lim = problem.control_limits()
     u0 = spin.u
@@ -204,7 +213,9 @@ def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
 
     def stopped(t, x, y):
         return t > t_min and abs(float(x[5])) < bo.standard_stop_rate
-    sim1 = simulate_piecewise_linear(model, spin.x, kt, ku, bo.t_max_s, dt_out, "standard (spin stop)", stopped)
+    sim1 = simulate_piecewise_linear(model, spin.x, kt, ku, bo.t_max_s, dt_out, "standard (spin stop)", stopped,
+                                     beta_limit=beta_limit)
+    _raise_if_departed(sim1, "standard recovery (spin stop)")
     if abs(sim1.x[-1, 5]) >= bo.standard_stop_rate:
         raise SpinOcpError(f"standard recovery: rotation did not stop (yaw rate |r| < {bo.standard_stop_rate} rad/s) within "
                            f"{bo.t_max_s} s; the spin may be unrecoverable with these controls")
@@ -218,7 +229,8 @@ def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
     ku_all = np.vstack([ku[keep], [u_stop], ku2[1:]])
     # one trajectory from one schedule: re-simulate the whole recovery from the spin
     sim = simulate_piecewise_linear(model, spin.x, kt_all, ku_all, bo.t_max_s, dt_out, "standard recovery",
-                                    _stop_when_level(problem.terminal.gamma_min, t_stop))
+                                    _stop_when_level(problem.terminal.gamma_min, t_stop), beta_limit=beta_limit)
+    _raise_if_departed(sim, "standard recovery")
     desc = (f"da -> 0 and dr -> {anti / DEG:+.0f} deg at t=0, de -> {de_fwd / DEG:+.0f} deg at {bo.standard_de_delay_s:g} s, "
             f"neutral when yaw rate |r| < {bo.standard_stop_rate:g} rad/s (t={t_stop:.2f} s), pull de -> "
             f"{bo.standard_pull_de / DEG:+.0f} deg 0.5 s later, until gamma >= 0; rate-limited")

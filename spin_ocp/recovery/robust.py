@@ -31,8 +31,8 @@ import time
 import casadi as ca
 import numpy as np
 
-from ..dynamics import IX, SpinModel, altitude_rate
-from ..errors import SpinOcpError
+from ..dynamics import BETA_BOUND, IX, SpinModel, altitude_rate
+from ..errors import DepartureError, SpinOcpError
 from ..units import G0
 from . import baselines as bl
 from .transcription import (ALT_SCALE, C_SCALE, NC, NX, R_SCALE, SLACK_NAMES, SLACK_SCALE, STATE_BOX, T_SCALE,
@@ -338,22 +338,26 @@ def _recovered_stop(problem, t_min):
 
 
 def _fly(problem, model, spin, kt, ku):
-    """(recovered, altitude lost m, time s) of a schedule (held after its last knot) from ``spin``."""
+    """(recovered, altitude lost m, time s, departed) of a schedule (held after its last knot)
+    from ``spin``. A flight that departs (|beta| > dynamics.BETA_BOUND, where the model stops
+    being valid) ends there: not recovered, no altitude lost, the time of the departure."""
     t_max = problem.baselines.t_max_s
     stop = _recovered_stop(problem, 0.5)
     try:
-        tr = bl.simulate_piecewise_linear(model, spin.x, kt, ku, t_max, 0.05, "validation", stop)
+        tr = bl.simulate_piecewise_linear(model, spin.x, kt, ku, t_max, 0.05, "validation", stop,
+                                          beta_limit=BETA_BOUND)
     except SpinOcpError:
-        return False, float("nan"), float("nan")
-
+        return False, float("nan"), float("nan"), False
+    if tr.metadata["departed_at_s"] is not None:
+        return False, float("nan"), float(tr.metadata["departed_at_s"]), True
     x, y = tr.x[-1], tr.y[-1]
     ok = bool(stop(tr.t[-1] + 1.0, x, y))
-    return ok, float(spin.x[IX["altitude"]] - tr.x[:, IX["altitude"]].min()), float(tr.t[-1])
+    return ok, float(spin.x[IX["altitude"]] - tr.x[:, IX["altitude"]].min()), float(tr.t[-1]), False
 
 
 def validation_chunk(problem_path, schedules, seeds):
-    """Worker: per seed, per schedule (name -> (t, u) or 'standard'): (recovered, lost m, time s);
-    a draw without a spin gives None for every schedule."""
+    """Worker: per seed, per schedule (name -> (t, u) or 'standard'): (recovered, lost m, time s,
+    departed) as :func:`_fly`; a draw without a spin gives None for every schedule."""
     from .problem import load_recovery_problem
 
     problem = load_recovery_problem(problem_path)
@@ -368,10 +372,12 @@ def validation_chunk(problem_path, schedules, seeds):
         for name, sched in schedules.items():
             if sched == "standard":
                 try:
-                    b = bl.standard_recovery(sc.model, problem, sc.spin)
+                    b = bl.standard_recovery(sc.model, problem, sc.spin, beta_limit=BETA_BOUND)
                     row[name] = _fly(problem, sc.model, sc.spin, b.knots_t, b.knots_u)
+                except DepartureError as exc:
+                    row[name] = (False, float("nan"), float(exc.t_s), True)
                 except SpinOcpError:
-                    row[name] = (False, float("nan"), float("nan"))
+                    row[name] = (False, float("nan"), float("nan"), False)
             else:
                 row[name] = _fly(problem, sc.model, sc.spin, np.asarray(sched[0]), np.asarray(sched[1]))
         out.append(row)
@@ -429,7 +435,8 @@ def validate_schedules(problem_path, schedules, draws, seed, executor=None, chun
 
 
 def validation_statistics(rows, names):
-    """Per schedule: recovered count and fraction, altitude lost median / 95th percentile.
+    """Per schedule: recovered count and fraction, departures (flights that left |beta| <= 45 deg,
+    among the unrecovered), altitude lost median / 95th percentile.
 
     Over the draws with a spin; ``*_all`` counts an unrecovered draw as an infinite loss, the plain
     quantiles use the recovered draws only."""
@@ -439,7 +446,8 @@ def validation_statistics(rows, names):
         rec = np.array([r[n][0] for r in valid], bool)
         lost = np.array([r[n][1] for r in valid], float)
         lost_all = np.where(rec, lost, np.inf)
-        out[n] = {"recovered": int(rec.sum()), "draws": len(valid), "recovered_fraction": float(rec.mean()) if valid else None,
+        departed = sum(bool(r[n][3]) for r in valid)
+        out[n] = {"recovered": int(rec.sum()), "departed": departed, "draws": len(valid), "recovered_fraction": float(rec.mean()) if valid else None,
                   "altitude_lost_median_m": float(np.median(lost[rec])) if rec.any() else None,
                   "altitude_lost_p95_m": float(np.percentile(lost[rec], 95)) if rec.any() else None,
                   "altitude_lost_median_all_m": float(np.percentile(lost_all, 50, method="higher")) if valid else None,
