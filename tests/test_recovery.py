@@ -292,3 +292,32 @@ def test_cli_writes_outputs(tmp_path, monkeypatch):
     assert "report sequence n/a" in summary_line(s)
     cols = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert cols[0] == "t_s" and "alpha_deg" in cols and "de_deg" in cols and "thrust_N" in cols
+
+
+def test_terminal_accelerations_hold_the_final_rates(tmp_path, aircraft, model, result):
+    """With [terminal] accel_tol_radps2 the full model's angular accelerations at the final node,
+    under the final controls, are within it (the NLP's model cuts the alpha-dot loop, so a small
+    margin); the shipped problem without it ends outside that tolerance, so the condition acts.
+    Zero or negative tolerances are refused."""
+    import dataclasses
+
+    from spin_ocp.recovery import load_recovery_problem, solve_recovery
+
+    tol = 0.05
+
+    def end_accel(res):
+        return np.abs(np.asarray(model.f(res.x[-1], res.u[-1])).ravel()[3:6])
+
+    assert end_accel(result).max() > tol
+    pr = result.problem.with_options(N=20, compile=False)
+    pr = dataclasses.replace(pr, terminal=dataclasses.replace(pr.terminal, accel_tol=tol))
+    res = solve_recovery(pr, model=model, progress=None, with_baselines=False)
+    assert res.ipopt_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert end_accel(res).max() <= tol * 1.02
+    assert abs(res.x[-1, 3:6]).max() <= pr.terminal.rate_tol + 1e-6
+    assert res.problem.describe()["terminal"]["accel_tol_radps2"] == tol
+    bad = tmp_path / "bad.toml"
+    for value in ("0.0", "-0.1", '"small"'):
+        bad.write_text(Path(PROBLEM_FILE).read_text().replace("[terminal]", f"[terminal]\naccel_tol_radps2 = {value}"))
+        with pytest.raises(ProblemFileError, match="accel_tol_radps2"):
+            load_recovery_problem(bad, aircraft=aircraft)

@@ -67,7 +67,7 @@ def cmd_robust_recovery(args):
     stats = val["stats"]
     for name, st in stats.items():
         print(f"{name}: recovered {st['recovered']}/{st['draws']} (departed {st['departed']}), altitude lost median "
-              f"{st['altitude_lost_median_all_m']:.1f} m, 95th percentile {st['altitude_lost_p95_all_m']:.1f} m")
+              f"{_metres(st['altitude_lost_median_all_m'])}, 95th percentile {_metres(st['altitude_lost_p95_all_m'])}")
     acc = {"robust_p95_below_nominal_p95": stats["robust_optimum"]["altitude_lost_p95_all_m"]
            < stats["nominal_optimum"]["altitude_lost_p95_all_m"],
            "robust_recovers_at_least_as_often_as_standard": stats["robust_optimum"]["recovered"]
@@ -101,3 +101,8 @@ def cmd_robust_recovery(args):
                            out / "robust_validation.png", problem.aircraft.label)
     print(f"wrote {out}/: " + ", ".join(OUTPUTS))
     return 0
+
+
+def _metres(v):
+    """An altitude-lost quantile over all draws for the log: unrecovered draws count as infinite."""
+    return "none (too many draws not recovered)" if v is None or v == float("inf") else f"{v:.1f} m"

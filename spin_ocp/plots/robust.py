@@ -26,9 +26,10 @@ def plot_robust_validation(schedules, validation, path, label):
         lost = np.sort([r[name][1] for r in rows if r[name][0]])
         if lost.size:
             p95 = st["altitude_lost_p95_all_m"]
-            p95 = f"p95 {p95:.0f} m" if np.isfinite(p95) else "p95 none (> 5 % not recovered)"
+            p95 = f", p95 {p95:.0f} m" if p95 is not None and np.isfinite(p95) else ""
+            departed = f", {st['departed']} departed" if st.get("departed") else ""
             ax3.step(lost, np.arange(1, lost.size + 1) / len(rows), where="post", color=COLOURS.get(name),
-                     label=f"{name.replace('_', ' ')}: {100 * st['recovered_fraction']:.0f} % recovered, {p95}")
+                     label=f"{name.replace('_', ' ')}: {100 * st['recovered_fraction']:.0f} % recovered{departed}{p95}")
     ax3.axhline(0.95, color="k", lw=0.8, ls=":")
     ax3.set(xlabel="altitude lost (m)", ylabel="fraction of draws recovered within",
             title=f"{len(rows)} fresh table draws")

@@ -57,11 +57,15 @@ class InitialSpin:
 
 @dataclass(frozen=True)
 class TerminalConditions:
-    """'Recovered' at the final time: alpha <= alpha_max, |p|,|q|,|r| <= rate_tol, gamma >= gamma_min."""
+    """'Recovered' at the final time: alpha <= alpha_max, |p|,|q|,|r| <= rate_tol, gamma >= gamma_min;
+    with ``accel_tol`` also |pdot|,|qdot|,|rdot| <= accel_tol, so that the final controls, held
+    afterwards, hold the final rates (without it the schedule may end, say, on a forward stick
+    that stops the pull-out's pitch rate at T and pitches the nose down after it)."""
 
     alpha_max: float = 15 * DEG
     rate_tol: float = 0.1  #: rad/s
     gamma_min: float = 0.0
+    accel_tol: float | None = None  #: rad/s^2; None: no condition on the angular accelerations
 
 
 @dataclass(frozen=True)
@@ -197,6 +201,8 @@ class RecoveryProblem:
         num("[terminal] alpha_max_deg", tc.alpha_max / DEG, -90.0, 90.0, unit="deg")
         num("[terminal] rate_tol_radps", tc.rate_tol, 0.0, unit="rad/s", open_lo=True)
         num("[terminal] gamma_min_deg", tc.gamma_min / DEG, -90.0, 90.0, unit="deg")
+        if tc.accel_tol is not None:
+            num("[terminal] accel_tol_radps2", tc.accel_tol, 0.0, unit="rad/s^2", open_lo=True)
         num("[path] alpha_min_deg", pl.alpha_min / DEG, -90.0, 180.0, unit="deg")
         num("[path] alpha_max_deg", pl.alpha_max / DEG, pl.alpha_min / DEG, 180.0, unit="deg", open_lo=True)
         num("[path] beta_max_deg", pl.beta_max / DEG, 0.0, 90.0, unit="deg", open_lo=True)
@@ -300,7 +306,8 @@ class RecoveryProblem:
         return {"objective": self.objective, "initial_spin": self.initial.describe(),
                 "terminal": {"alpha_max_deg": self.terminal.alpha_max / DEG,
                              "rate_tol_radps": self.terminal.rate_tol,
-                             "gamma_min_deg": self.terminal.gamma_min / DEG},
+                             "gamma_min_deg": self.terminal.gamma_min / DEG,
+                             "accel_tol_radps2": self.terminal.accel_tol},
                 "path": {"alpha_min_deg": self.path.alpha_min / DEG, "alpha_max_deg": self.path.alpha_max / DEG,
                          "beta_max_deg": self.path.beta_max / DEG, "n_min": n_min, "n_max": n_max,
                          "V_max_mps": vmax},
@@ -317,7 +324,7 @@ _SECTIONS = {
     "": {"name", "aircraft", "objective", "thrust", "initial_spin", "terminal", "path", "time", "weights",
          "controls", "transcription", "baselines", "robust"},
     "initial_spin": {"de_deg", "dr_deg", "da_deg", "thrust_N", "altitude_ft", "altitude_m", "state"},
-    "terminal": {"alpha_max_deg", "rate_tol_radps", "gamma_min_deg"},
+    "terminal": {"alpha_max_deg", "rate_tol_radps", "gamma_min_deg", "accel_tol_radps2"},
     "path": {"alpha_min_deg", "alpha_max_deg", "beta_max_deg", "n_min", "n_max", "V_max_mps"},
     "time": {"T_min_s", "T_max_s"},
     "weights": {"control_rate", "time"},
@@ -392,7 +399,8 @@ def load_recovery_problem(path, aircraft=None) -> RecoveryProblem:
     t = cfg.get("terminal", {})
     term = TerminalConditions(alpha_max=_num(t, "alpha_max_deg", where, 15.0) * DEG,
                               rate_tol=_num(t, "rate_tol_radps", where, 0.1),
-                              gamma_min=_num(t, "gamma_min_deg", where, 0.0) * DEG)
+                              gamma_min=_num(t, "gamma_min_deg", where, 0.0) * DEG,
+                              accel_tol=_num(t, "accel_tol_radps2", where, None))
     p = cfg.get("path", {})
     pl = PathLimits(alpha_min=_num(p, "alpha_min_deg", where, -20.0) * DEG,
                     alpha_max=_num(p, "alpha_max_deg", where, 95.0) * DEG,

@@ -36,7 +36,8 @@ from ..errors import DepartureError, SpinOcpError
 from ..units import G0
 from . import baselines as bl
 from .transcription import (ALT_SCALE, C_SCALE, NC, NX, R_SCALE, SLACK_NAMES, SLACK_SCALE, STATE_BOX, T_SCALE,
-                            X_SCALE, Z_SCALE, interval_function, nlp_iterations, thrust_as_constant)
+                            X_SCALE, Z_SCALE, interval_function, nlp_iterations, terminal_accelerations,
+                            thrust_as_constant)
 
 RHO_SOFT = 100.0
 SLACK_TOL = 1e-4
@@ -200,6 +201,8 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
         for j, nm in enumerate(("p", "q", "r")):
             add(ca.vertcat(xN[IX[nm]] - s[1 + j], -xN[IX[nm]] - s[1 + j]), -np.inf, tc.rate_tol)
         add((hdot - xN[IX["V"]] * np.sin(tc.gamma_min)) / 10 + s[4], 0.0, np.inf)
+        if tc.accel_tol is not None:
+            add(terminal_accelerations(sc.nlp_model, xN, Cdyn[:, N]), -tc.accel_tol, tc.accel_tol)
         lost.append((sc.spin.x[IX["altitude"]] - z[k]) / ALT_SCALE)
         if rob.objective == "worst":
             add(tau / ALT_SCALE - lost[-1], 0.0, np.inf)

@@ -25,7 +25,8 @@ re-simulation uses the full model).
 Constraints (scaled): continuity (state / scale), node path limits (alpha, beta, V as variable
 bounds; n_min <= nz <= n_max through the model's outputs), h_k - z >= 0, terminal
 alpha_N - s_a <= alpha_max, |p_N|, |q_N|, |r_N| <= rate_tol + s, and
-hdot_N - V_N sin(gamma_min) + s_g >= 0 (gamma_N >= gamma_min, since hdot = V sin gamma).
+hdot_N - V_N sin(gamma_min) + s_g >= 0 (gamma_N >= gamma_min, since hdot = V sin gamma), and,
+with [terminal] accel_tol, |pdot_N|, |qdot_N|, |rdot_N| <= accel_tol (no slack).
 """
 
 from __future__ import annotations
@@ -100,6 +101,12 @@ def thrust_as_constant(problem, u0, C, R):
     thrust = float(u0[3])
     return (ca.vertcat(C[:NC - 1, :], ca.DM.ones(1, C.shape[1]) * thrust),
             ca.vertcat(R[:NC - 1, :], ca.DM.zeros(1, R.shape[1])))
+
+
+def terminal_accelerations(model, xN, uN):
+    """(pdot, qdot, rdot) at the final node under the final controls, rad/s^2 (the [terminal]
+    accel_tol condition: held afterwards, the final controls hold the final rates)."""
+    return model.f(xN, uN)[IX["p"]:IX["r"] + 1]
 
 
 @dataclass
@@ -228,6 +235,9 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
     for j, nm in enumerate(("p", "q", "r")):
         add(ca.vertcat(xN[IX[nm]] - s[1 + j], -xN[IX[nm]] - s[1 + j]), SLACK_NAMES[1 + j], -np.inf, tc.rate_tol)
     add((hdot - xN[IX["V"]] * np.sin(tc.gamma_min)) / 10 + s[4], SLACK_NAMES[4], 0.0, np.inf)
+    if tc.accel_tol is not None:
+        add(terminal_accelerations(model, xN, Cdyn[:, N]), [f"terminal |{n}dot| <= accel_tol" for n in "pqr"],
+            -tc.accel_tol, tc.accel_tol)
     g = ca.vertcat(*g_parts)
 
     # objective
