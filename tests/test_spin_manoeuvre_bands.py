@@ -34,9 +34,10 @@ TABLE1 = {"alpha_deg": (46.0, 52.0), "omega_star": (0.30, 0.38), "V_mps": (42.0,
           "beta_deg": (-7.0, -3.0), "Rs_m": (0.8, 1.5)}
 GLIDE = {"alpha_deg": (7.0, 9.5), "gamma_deg": (-7.5, -5.5), "de_deg": (-4.0, -1.5)}
 
-#: (direction, quantity) -> why the shipped tables miss it (measured; MODEL.md sections 14-15)
-_ROLL = ("the wing's autorotation keeps the body rolling after the yaw stops (alpha 30 -> 17 deg); "
-         "the roll turns into sideslip, and the returning rudder sets off a Dutch roll")
+#: (direction, quantity) -> why the shipped tables miss it (measured; MODEL.md sections 14-16)
+_ROLL = ("the wing's autorotation keeps the body rolling after the yaw stops (alpha 30 -> 17 deg, where the "
+         "full-up elevator holds it and the roll damping is negative); the roll turns into sideslip, and the "
+         "returning rudder sets off a Dutch roll")
 KNOWN_MISSES = {
     ("stbd", "recovery_time_s"): "5.65 s: " + _ROLL,
     ("port", "recovery_time_s"): "6.6 s: " + _ROLL,
