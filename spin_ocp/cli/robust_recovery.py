@@ -76,8 +76,9 @@ def cmd_robust_recovery(args):
           f"recovers at least as often as the standard recovery: {acc['robust_recovers_at_least_as_often_as_standard']}")
     write_json(out / "robust.json", {
         "problem": problem.name, "aircraft": problem.aircraft.label,
-        "robust": dataclasses.asdict(rob), "nominal_optimum": {"altitude_lost_m": nominal.altitude_lost_m,
-                                                             "T_s": nominal.T, "ipopt_status": nominal.ipopt_status},
+        "robust": dataclasses.asdict(rob), "terminal": problem.describe()["terminal"],
+        "nominal_optimum": {"altitude_lost_m": nominal.altitude_lost_m, "T_s": nominal.T,
+                            "ipopt_status": nominal.ipopt_status},
         "robust_optimum": robust.summary(), "validation": {k: v for k, v in val.items() if k != "rows"},
         "validation_seed": seed, "where": where, "acceptance": acc,
         "recovered_definition": "before [baselines] t_max_s: gamma >= gamma_min, alpha <= alpha_max and yaw rate "
