@@ -296,8 +296,8 @@ def test_cli_writes_outputs(tmp_path, monkeypatch):
 
 def test_terminal_accelerations_hold_the_final_rates(tmp_path, aircraft, model, result):
     """With [terminal] accel_tol_radps2 the full model's angular accelerations at the final node,
-    under the final controls, are within it (the NLP's model cuts the alpha-dot loop, so a small
-    margin); the shipped problem without it ends outside that tolerance, so the condition acts.
+    under the final controls, are within it (the NLP's model cuts the alpha-dot loop: 1e-4 rad/s^2
+    of margin for that); the shipped problem without it ends outside that tolerance, so the condition acts.
     Zero or negative tolerances are refused."""
     import dataclasses
 
@@ -313,7 +313,7 @@ def test_terminal_accelerations_hold_the_final_rates(tmp_path, aircraft, model, 
     pr = dataclasses.replace(pr, terminal=dataclasses.replace(pr.terminal, accel_tol=tol))
     res = solve_recovery(pr, model=model, progress=None, with_baselines=False)
     assert res.ipopt_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-    assert end_accel(res).max() <= tol * 1.02
+    assert end_accel(res).max() <= tol + 1e-4  # measured 0.049956 rad/s^2 at N = 20
     assert abs(res.x[-1, 3:6]).max() <= pr.terminal.rate_tol + 1e-6
     assert res.problem.describe()["terminal"]["accel_tol_radps2"] == tol
     bad = tmp_path / "bad.toml"

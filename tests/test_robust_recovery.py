@@ -120,8 +120,9 @@ def test_validation_reports_each_tenth_of_the_draws_where_no_bar_is_drawn():
 
 def test_a_departing_flight_ends_where_it_leaves_the_sideslip_envelope(model, monkeypatch):
     """A run with ``beta_limit`` ends at the first output point past it (the same flight as
-    without the limit up to there), the standard recovery raises DepartureError, and the
-    validation counts the flight as departed and not recovered."""
+    without the limit up to there), the standard recovery's schedule raises DepartureError (and
+    is the standard recovery's own schedule inside the limit), and the validation counts the
+    flight as departed and not recovered."""
     from spin_ocp.dynamics import BETA_BOUND, IX
     from spin_ocp.errors import DepartureError, InputError
     from spin_ocp.recovery import baselines as bl
@@ -130,8 +131,9 @@ def test_a_departing_flight_ends_where_it_leaves_the_sideslip_envelope(model, mo
 
     problem = load_recovery_problem(ROBUST)
     spin = bl.initial_spin_state(model, problem.initial)
-    std = bl.standard_recovery(model, problem, spin, beta_limit=BETA_BOUND)  # the nominal tables stay inside
-    assert std.sim.metadata["departed_at_s"] is None and std.time_to_level_s > 0
+    std = bl.standard_recovery(model, problem, spin)
+    kt, ku, _ = bl.standard_recovery_knots(model, problem, spin, beta_limit=BETA_BOUND)  # nominal tables: inside
+    assert np.array_equal(kt, std.knots_t) and np.array_equal(ku, std.knots_u) and std.time_to_level_s > 0
     beta = np.abs(std.sim.x[:, IX["beta"]])
     limit = 0.5 * (beta[0] + beta.max())  # crossed during the recovery, not at its start
     first = float(std.sim.t[np.argmax(beta > limit)])
@@ -143,7 +145,7 @@ def test_a_departing_flight_ends_where_it_leaves_the_sideslip_envelope(model, mo
 
     tight = 0.5 * abs(spin.x[IX["beta"]])  # the spin itself is outside it: departs at once
     with pytest.raises(DepartureError, match=r"departed at t = 0\.05 s") as exc:
-        bl.standard_recovery(model, problem, spin, beta_limit=tight)
+        bl.standard_recovery_knots(model, problem, spin, beta_limit=tight)
     assert exc.value.t_s == pytest.approx(0.05)
     monkeypatch.setattr(robust, "BETA_BOUND", tight)
     ok, lost, t, departed = robust._fly(problem, model, spin, std.knots_t, std.knots_u)

@@ -9,7 +9,8 @@
   against the aircraft's limits); the integrator restarts at each knot, so it never steps
   across a kink.
 * :func:`standard_recovery` and :func:`report_recovery` — the two baselines, simulated until
-  level flight (first time gamma >= 0 after the dive).
+  level flight (first time gamma >= 0 after the dive); :func:`standard_recovery_knots` is the
+  standard recovery's schedule alone (what a validation flies on perturbed tables).
 """
 
 from __future__ import annotations
@@ -173,13 +174,6 @@ def _finish(name, sim, kt, ku, stop_rate, gamma_min, description):
     return Baseline(name, sim, np.asarray(kt), np.asarray(ku), float(sim.x[0, 12] - h), t_lvl, t_stop, description)
 
 
-def _raise_if_departed(sim, what):
-    t_dep = sim.metadata.get("departed_at_s")
-    if t_dep is not None:
-        raise DepartureError(f"{what}: departed at t = {t_dep:.2f} s (|beta| above "
-                             f"{sim.metadata['beta_limit_deg']:.0f} deg, the model's sideslip envelope)", t_dep)
-
-
 def _stop_when_level(gamma_min, t_min=0.5):
     from ..dynamics import IY
 
@@ -197,15 +191,20 @@ def _baseline_control(value, name, lim, key):
     return float(value)
 
 
-def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05, beta_limit=None) -> Baseline:
-    """Standard recovery (PARE): ailerons neutral and full anti-spin rudder at once, stick forward
-    ``standard_de_delay_s`` later, controls neutral once the rotation stops (yaw rate |r| < standard_stop_rate), then pull out with
-    ``standard_pull_de`` until level flight. Controls move at the rate limits.
-    With ``beta_limit`` (rad), a flight whose |beta| passes it raises :class:`DepartureError`."""
+def _anti_spin_rudder(lim, u0):
+    """Full rudder against the spin of controls ``u0`` (rad)."""
+    return lim["dr"][1] if pro_spin_sign(u0[1]) > 0 else lim["dr"][0]
+
+
+def standard_recovery_knots(model, problem, spin: SpinStart, dt_out=0.05, beta_limit=None):
+    """The standard recovery's schedule as a pilot flies it from ``spin``: ``(knots_t, knots_u,
+    t_stop)``, t_stop the time the rotation stops (|r| < standard_stop_rate), found by simulating
+    the spin-stop phase. With ``beta_limit`` (rad), a spin-stop phase whose |beta| passes it
+    raises :class:`DepartureError`. See :func:`standard_recovery`."""
     bo, rl = problem.baselines, problem.control_rate_limits()
     lim = problem.control_limits()
     u0 = spin.u
-    anti = lim["dr"][1] if pro_spin_sign(u0[1]) > 0 else lim["dr"][0]  # full opposite rudder
+    anti = _anti_spin_rudder(lim, u0)
     de_fwd = _baseline_control(bo.standard_de_forward, "de", lim, "standard_de_forward_deg")
     de_pull = _baseline_control(bo.standard_pull_de, "de", lim, "standard_pull_de_deg")
     kt, ku = _per_control_knots([(0.0, {"dr": anti, "da": 0.0}), (bo.standard_de_delay_s, {"de": de_fwd})], u0, rl)
@@ -215,7 +214,10 @@ def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05, beta_limit=N
         return t > t_min and abs(float(x[5])) < bo.standard_stop_rate
     sim1 = simulate_piecewise_linear(model, spin.x, kt, ku, bo.t_max_s, dt_out, "standard (spin stop)", stopped,
                                      beta_limit=beta_limit)
-    _raise_if_departed(sim1, "standard recovery (spin stop)")
+    t_dep = sim1.metadata["departed_at_s"]
+    if t_dep is not None:
+        raise DepartureError(f"standard recovery (spin stop): departed at t = {t_dep:.2f} s (|beta| above "
+                             f"{sim1.metadata['beta_limit_deg']:.0f} deg, the model's sideslip envelope)", t_dep)
     if abs(sim1.x[-1, 5]) >= bo.standard_stop_rate:
         raise SpinOcpError(f"standard recovery: rotation did not stop (yaw rate |r| < {bo.standard_stop_rate} rad/s) within "
                            f"{bo.t_max_s} s; the spin may be unrecoverable with these controls")
@@ -227,13 +229,23 @@ def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05, beta_limit=N
     keep = kt < t_stop
     kt_all = np.concatenate([kt[keep], [t_stop], t_stop + kt2[1:]])
     ku_all = np.vstack([ku[keep], [u_stop], ku2[1:]])
+    return kt_all, ku_all, t_stop
+
+
+def standard_recovery(model, problem, spin: SpinStart, dt_out=0.05) -> Baseline:
+    """Standard recovery (PARE): ailerons neutral and full anti-spin rudder at once, stick forward
+    ``standard_de_delay_s`` later, controls neutral once the rotation stops (yaw rate |r| < standard_stop_rate), then pull out with
+    ``standard_pull_de`` until level flight. Controls move at the rate limits."""
+    bo = problem.baselines
+    kt_all, ku_all, t_stop = standard_recovery_knots(model, problem, spin, dt_out)
     # one trajectory from one schedule: re-simulate the whole recovery from the spin
     sim = simulate_piecewise_linear(model, spin.x, kt_all, ku_all, bo.t_max_s, dt_out, "standard recovery",
-                                    _stop_when_level(problem.terminal.gamma_min, t_stop), beta_limit=beta_limit)
-    _raise_if_departed(sim, "standard recovery")
-    desc = (f"da -> 0 and dr -> {anti / DEG:+.0f} deg at t=0, de -> {de_fwd / DEG:+.0f} deg at {bo.standard_de_delay_s:g} s, "
-            f"neutral when yaw rate |r| < {bo.standard_stop_rate:g} rad/s (t={t_stop:.2f} s), pull de -> "
-            f"{bo.standard_pull_de / DEG:+.0f} deg 0.5 s later, until gamma >= 0; rate-limited")
+                                    _stop_when_level(problem.terminal.gamma_min, t_stop))
+    anti = _anti_spin_rudder(problem.control_limits(), spin.u)
+    desc = (f"da -> 0 and dr -> {anti / DEG:+.0f} deg at t=0, de -> {bo.standard_de_forward / DEG:+.0f} deg at "
+            f"{bo.standard_de_delay_s:g} s, neutral when yaw rate |r| < {bo.standard_stop_rate:g} rad/s "
+            f"(t={t_stop:.2f} s), pull de -> {bo.standard_pull_de / DEG:+.0f} deg 0.5 s later, until gamma >= 0; "
+            "rate-limited")
     return _finish("standard", sim, kt_all, ku_all, bo.standard_stop_rate, problem.terminal.gamma_min, desc)
 
 

@@ -374,9 +374,9 @@ def validation_chunk(problem_path, schedules, seeds):
         row = {}
         for name, sched in schedules.items():
             if sched == "standard":
-                try:
-                    b = bl.standard_recovery(sc.model, problem, sc.spin, beta_limit=BETA_BOUND)
-                    row[name] = _fly(problem, sc.model, sc.spin, b.knots_t, b.knots_u)
+                try:  # the knots only: _fly flies them once, to the validation's own criterion
+                    kt, ku, _ = bl.standard_recovery_knots(sc.model, problem, sc.spin, beta_limit=BETA_BOUND)
+                    row[name] = _fly(problem, sc.model, sc.spin, kt, ku)
                 except DepartureError as exc:
                     row[name] = (False, float("nan"), float(exc.t_s), True)
                 except SpinOcpError:
