@@ -21,6 +21,13 @@ most of its time (:data:`HOT_HELPERS`) for -O3 under GCC, inside code compiled a
 x86-64 with glibc also cloned for AVX2 (GCC's ``target_clones``: the loader picks the AVX2 body
 on CPUs that have it, the baseline body elsewhere). Neither clone contracts products into fused
 multiply-adds (no FMA target), so both give the baseline body's results exactly.
+
+:func:`with_table_memo` lets each thread remember its last B-spline table values. CasADi generates
+every derivative function separately, and each one evaluates again the tables it reads: the Hessian
+of one RK4 stage reads the 5-D base table's value four times and each of its five first-derivative
+tables five times, at the same point. The call sites of constant tables go through
+``casadi_nd_boor_memo``, which looks up (table, point) in a per-thread hash table and evaluates only
+on a miss. A hit returns the bits the evaluation stored, so results are bit for bit the same.
 """
 
 from __future__ import annotations
@@ -143,7 +150,7 @@ ROW_MACRO = """#define SPIN_OCP_TTV_ROW(M) \\
   }
 """
 
-VERSION = "tensor_ttv loops 2.1 (rows by axis 1), mtimes_dense sums in registers 1, hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
+VERSION = "tensor_ttv loops 2.1 (rows by axis 1), mtimes_dense sums in registers 1, table memo 2, hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
 MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
 
 
@@ -241,7 +248,8 @@ def _recursive_fallback() -> str:
 #: runtime helpers where the compiled NLPs spend most of their time (a profile of the N = 100
 #: recovery: the B-spline contraction and basis, and the dense products of the spline derivatives
 #: with the AD seeds); compiled at -O3 inside otherwise -O1 code, where GCC allows it
-HOT_HELPERS = ("casadi_tensor_ttv", "casadi_mtimes_dense", "casadi_nd_boor_eval", "casadi_de_boor")
+HOT_HELPERS = ("casadi_tensor_ttv", "casadi_mtimes_dense", "casadi_nd_boor_eval", "casadi_de_boor",
+               "casadi_nd_boor_memo")
 HOT_MACRO = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__)
 #define SPIN_OCP_HOT __attribute__((optimize("O3"), target_clones("avx2", "default")))
 #elif defined(__GNUC__) && !defined(__clang__)
@@ -286,3 +294,112 @@ def with_loop_contraction(c_text: str) -> tuple[str, bool]:
         return c_text, False
     head = f"#define SPIN_OCP_TTV_MAX_DIM {MAX_DIM}\n" + ROW_MACRO + _recursive_fallback() + "\n"
     return c_text.replace(RECURSIVE_TTV, head + LOOP_TTV, 1), True
+
+
+#: CasADi's B-spline evaluation (casadi 3.8): its signature, as it appears in the generated C
+BOOR_SIGNATURE = ("void casadi_nd_boor_eval(casadi_real* ret, casadi_int n_dims, const casadi_real* all_knots, "
+                  "const casadi_int* offset, const casadi_int* all_degree, const casadi_int* strides, "
+                  "const casadi_real* c, casadi_int m, const casadi_real* all_x, const casadi_int* lookup_mode, "
+                  "casadi_int* iw, casadi_real* w) {")
+MEMO_SLOTS = 1024  #: entries of each thread's table of remembered values (a power of two)
+MEMO_MAX_M = 40  #: tables with more outputs, or more than MEMO_MAX_DIM axes, are evaluated every time
+MEMO_MAX_DIM = 6
+
+#: the memo: a direct-mapped per-thread table keyed by the table's number (given to each distinct
+#: table of the generated text: its knots, degrees, strides, coefficients and lookup modes, which
+#: the code units copy under the same names) and the bits of the point. The evaluation accumulates
+#: into ret, which CasADi clears before each call; a call whose ret is not all +0.0 is evaluated as
+#: written. The table is a weak thread-local symbol, so the code units of one library share it; a
+#: new thread starts with an empty table (number 0 is never given). Compiled with
+#: -DSPIN_OCP_MEMO_STATS it counts its hits and misses (the tests read them).
+TABLE_MEMO = f"""#define casadi_nd_boor_memo CASADI_PREFIX(nd_boor_memo)
+#define SPIN_OCP_MEMO_SLOTS {MEMO_SLOTS}
+#define SPIN_OCP_MEMO_MAX_M {MEMO_MAX_M}
+#define SPIN_OCP_MEMO_MAX_DIM {MEMO_MAX_DIM}
+#if defined(__GNUC__)
+typedef struct {{
+  casadi_int table;
+  casadi_real x[SPIN_OCP_MEMO_MAX_DIM], v[SPIN_OCP_MEMO_MAX_M];
+}} spin_ocp_memo_entry;
+__attribute__((weak, visibility("hidden"))) __thread spin_ocp_memo_entry spin_ocp_memo_table[SPIN_OCP_MEMO_SLOTS];
+#ifdef SPIN_OCP_MEMO_STATS
+__attribute__((weak)) long long spin_ocp_memo_hits, spin_ocp_memo_misses;
+#define SPIN_OCP_MEMO_COUNT(n) __atomic_fetch_add(&(n), 1, __ATOMIC_RELAXED)
+#else
+#define SPIN_OCP_MEMO_COUNT(n)
+#endif
+#endif
+void casadi_nd_boor_memo(casadi_int table, casadi_real* ret, casadi_int n_dims, const casadi_real* all_knots, const casadi_int* offset, const casadi_int* all_degree, const casadi_int* strides, const casadi_real* c, casadi_int m, const casadi_real* all_x, const casadi_int* lookup_mode, casadi_int* iw, casadi_real* w) {{
+  /* spin_ocp: casadi_nd_boor_eval remembered per thread; a hit gives the stored bits */
+#if defined(__GNUC__)
+  unsigned long long h, b;
+  casadi_int k;
+  spin_ocp_memo_entry* e;
+  if (n_dims > SPIN_OCP_MEMO_MAX_DIM || m > SPIN_OCP_MEMO_MAX_M) {{
+    casadi_nd_boor_eval(ret, n_dims, all_knots, offset, all_degree, strides, c, m, all_x, lookup_mode, iw, w);
+    return;
+  }}
+  for (k = 0; k < m; ++k) {{
+    __builtin_memcpy(&b, ret + k, sizeof b);
+    if (b) {{
+      casadi_nd_boor_eval(ret, n_dims, all_knots, offset, all_degree, strides, c, m, all_x, lookup_mode, iw, w);
+      return;
+    }}
+  }}
+  h = (unsigned long long) table * 0x9E3779B97F4A7C15ULL;
+  for (k = 0; k < n_dims; ++k) {{
+    __builtin_memcpy(&b, all_x + k, sizeof b);
+    h = (h ^ b) * 0x9E3779B97F4A7C15ULL;
+    h ^= h >> 29;
+  }}
+  e = spin_ocp_memo_table + (h >> 40) % SPIN_OCP_MEMO_SLOTS;
+  if (e->table == table && __builtin_memcmp(e->x, all_x, n_dims * sizeof(casadi_real)) == 0) {{
+    SPIN_OCP_MEMO_COUNT(spin_ocp_memo_hits);
+    for (k = 0; k < m; ++k) ret[k] = e->v[k];
+    return;
+  }}
+  SPIN_OCP_MEMO_COUNT(spin_ocp_memo_misses);
+  casadi_nd_boor_eval(ret, n_dims, all_knots, offset, all_degree, strides, c, m, all_x, lookup_mode, iw, w);
+  e->table = table;
+  __builtin_memcpy(e->x, all_x, n_dims * sizeof(casadi_real));
+  __builtin_memcpy(e->v, ret, m * sizeof(casadi_real));
+#else
+  (void) table;
+  casadi_nd_boor_eval(ret, n_dims, all_knots, offset, all_degree, strides, c, m, all_x, lookup_mode, iw, w);
+#endif
+}}
+"""
+
+#: a call of a constant table: (ret, n_dims, knots, offset, degree, strides, coefficients, m, x,
+#: lookup mode); the knots and coefficients are generated constants ``casadi_c<k>``
+_CONSTANT_TABLE_CALL = re.compile(r"CASADI_PREFIX\(nd_boor_eval\)\((\w+),(\d+),(casadi_c\d+),(casadi_s\d+),"
+                                  r"(casadi_s\d+),(casadi_s\d+),(casadi_c\d+),(\d+),(\w+),(casadi_s\d+),")
+
+
+def with_table_memo(c_text: str) -> tuple[str, bool]:
+    """``(text, replaced)``: ``c_text`` with the calls of constant B-spline tables going through
+    :data:`TABLE_MEMO` (defined after CasADi's ``casadi_nd_boor_eval``), or unchanged (``replaced``
+    False) where that routine is absent or its signature differs. Each distinct table (the names of
+    its constants) gets its number; tables beyond ``MEMO_MAX_DIM`` axes or ``MEMO_MAX_M`` outputs,
+    and tables whose coefficients are not generated constants, keep CasADi's call."""
+    at = c_text.find(BOOR_SIGNATURE)
+    if at < 0 or c_text.count(BOOR_SIGNATURE) != 1:
+        return c_text, False
+    end = c_text.find("\n}\n", at)
+    if end < 0:
+        return c_text, False
+    end += 3
+    numbers = {}
+
+    def memo_call(m):
+        ret, n_dims, knots, offset, degree, strides, coef, n_out, x, lookup = m.groups()
+        if int(n_dims) > MEMO_MAX_DIM or int(n_out) > MEMO_MAX_M:
+            return m.group(0)
+        table = numbers.setdefault((n_dims, knots, offset, degree, strides, coef, n_out, lookup), len(numbers) + 1)
+        return (f"CASADI_PREFIX(nd_boor_memo)({table},{ret},{n_dims},{knots},{offset},{degree},{strides},{coef},"
+                f"{n_out},{x},{lookup},")
+
+    body = _CONSTANT_TABLE_CALL.sub(memo_call, c_text[end:])
+    if not numbers:
+        return c_text, False
+    return c_text[:end] + TABLE_MEMO + body, True

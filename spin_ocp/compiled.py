@@ -43,7 +43,7 @@ import casadi as ca
 
 from . import compile_cache as cc
 from .c_runtime import VERSION as RUNTIME_VERSION
-from .c_runtime import with_hot_helpers, with_loop_contraction, with_register_products
+from .c_runtime import with_hot_helpers, with_loop_contraction, with_register_products, with_table_memo
 from .errors import SpinOcpError
 
 ENV_COMPILE = "SPIN_OCP_COMPILE"
@@ -96,12 +96,15 @@ def _no_compiler_text(name):
 
 def generated_c(functions) -> str:
     """The C text of ``functions`` (one file, CasADi's CodeGenerator, fixed internal name), its
-    B-spline contraction in loop form, its dense products with the sums in registers and its hot
-    runtime helpers at -O3 (:mod:`spin_ocp.c_runtime`: the same arithmetic)."""
+    B-spline contraction in loop form, its dense products with the sums in registers, its constant
+    tables remembered per thread and its hot runtime helpers at -O3 (:mod:`spin_ocp.c_runtime`: the
+    same arithmetic)."""
     gen = ca.CodeGenerator(C_NAME, {})
     for f in functions:
         gen.add(f)
-    return with_hot_helpers(with_register_products(with_loop_contraction(gen.dump())[0])[0])
+    text = with_loop_contraction(gen.dump())[0]
+    text = with_table_memo(with_register_products(text)[0])[0]
+    return with_hot_helpers(text)
 
 
 def nlp_functions(vm_solver) -> list:

@@ -208,6 +208,15 @@ class SpinModel:
         return ca.Function("f", [x, u], [self._terms(x, u)["xdot"]], ["x", "u"], ["xdot"])
 
     @cached_property
+    def f_load(self) -> ca.Function:
+        """(xdot, nz) = f_load(x, u): ``f`` and the load factor (the aerodynamic specific force
+        along body -z over g0; the ``nz`` of ``outputs``) from one graph, outputs 'xdot', 'nz'."""
+        x, u = ca.MX.sym("x", 13), ca.MX.sym("u", 4)
+        t = self._terms(x, u)
+        nz = -t["aero_force"][2] / (self.aircraft.mass.mass_kg * G0)
+        return ca.Function("f_load", [x, u], [t["xdot"], nz], ["x", "u"], ["xdot", "nz"])
+
+    @cached_property
     def outputs(self) -> ca.Function:
         """y = outputs(x, u): the quantities of ``OUTPUT_NAMES`` (SI, rad), output 'y'."""
         x, u = ca.MX.sym("x", 13), ca.MX.sym("u", 4)

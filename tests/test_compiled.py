@@ -402,15 +402,20 @@ def test_solver_commands_take_compile_and_no_compile(argv):
         parser.parse_args(argv + ["--out", "x", "--compile", "--no-compile"])
 
 
-def _spline_function(rng, degrees_breakpoints, m):
-    """A tensor B-spline table (random values) with its Jacobian and a weighted Hessian."""
+def _spline(rng, x, degrees_breakpoints, m):
+    """A tensor B-spline table of random values on [-1, 1] per axis at x (MX)."""
     from spin_ocp.aerodata.interpolants import spline_coefficients
 
     bps = [np.linspace(-1.0, 1.0, n) for n in degrees_breakpoints]
     degrees = [3 if len(b) >= 4 else 2 for b in bps]
     knots, coeffs = spline_coefficients(bps, rng.normal(size=[len(b) for b in bps] + [m]), degrees)
-    x, w = ca.MX.sym("x", len(bps)), ca.MX.sym("w", m)
-    y = ca.bspline(x, ca.DM(np.moveaxis(coeffs, -1, 0).ravel(order="F")), [list(k) for k in knots], degrees, m, {})
+    return ca.bspline(x, ca.DM(np.moveaxis(coeffs, -1, 0).ravel(order="F")), [list(k) for k in knots], degrees, m, {})
+
+
+def _spline_function(rng, degrees_breakpoints, m):
+    """A tensor B-spline table (random values) with its Jacobian and a weighted Hessian."""
+    x, w = ca.MX.sym("x", len(degrees_breakpoints)), ca.MX.sym("w", m)
+    y = _spline(rng, x, degrees_breakpoints, m)
     return ca.Function("tab", [x, w], [y, ca.jacobian(y, x), ca.hessian(ca.dot(w, y), x)[0]])
 
 
@@ -495,6 +500,55 @@ def test_register_products_are_bit_for_bit_casadis_loops(tmp_path):
             b = run(so.reference_mtimes, buf, ix, iy, iz, nr, nc, ny, tr)
             assert np.array_equal(a, b), (nr, nc, ny, tr, ix, iy, iz)
     assert with_register_products("int f(void);\n") == ("int f(void);\n", False)
+
+
+@needs_cc
+def test_table_memo_is_bit_for_bit_and_hits(tmp_path):
+    """The per-thread memo of constant tables gives the unmemoised library's value, Jacobian and
+    Hessian exactly: two tables (5 axes with 6 outputs, 4 axes with 34) behind a Function, so its
+    derivative functions read them again at the same points, over more distinct points than the memo
+    has slots, points met before and points one ulp from them, on two threads of a thread map, from
+    code split into two units. It does hit (the library compiled with its counters)."""
+    import ctypes
+    import subprocess
+
+    from spin_ocp.c_runtime import MEMO_SLOTS, with_loop_contraction, with_table_memo
+
+    rng = np.random.default_rng(11)
+    x = ca.MX.sym("x", 5)
+    table = ca.Function("table", [x], [ca.vertcat(_spline(rng, x, (3, 4, 5, 4, 3), 6), _spline(rng, x[:4], (3, 4, 5, 4), 34))],
+                        {"never_inline": True})  # its derivative functions are generated apart, as in f's
+    y = table(x)
+    point = ca.Function("point", [x], [y, ca.jacobian(y, x), ca.hessian(ca.sumsqr(y), x)[0]])
+    X = ca.MX.sym("X", 5, 64)
+    outs = point.map(64, "thread", 2)(X)
+    fun = ca.Function("tab", [X], list(outs))
+    gen = ca.CodeGenerator("memo", {})
+    gen.add(fun)
+    plain = with_loop_contraction(gen.dump())[0]
+    memo, replaced = with_table_memo(plain)
+    assert replaced and "CASADI_PREFIX(nd_boor_memo)(" in memo and with_table_memo("int f(void);\n") == (
+        "int f(void);\n", False)
+    units = cc.split_code(memo, parts=2, min_bytes=0)
+    assert len(units) == 2
+    cmd = list(cc.find_compiler().command) + ["-O1", "-fPIC", "-DSPIN_OCP_MEMO_STATS"]
+    for i, u in enumerate(units):
+        (tmp_path / f"u{i}.c").write_text(u)
+        subprocess.run(cmd + ["-c", f"u{i}.c", "-o", f"u{i}.o"], cwd=tmp_path, check=True, capture_output=True)
+    subprocess.run(cmd + ["-shared", "-o", "libmemo.so", "u0.o", "u1.o", "-lm", "-lpthread"], cwd=tmp_path,
+                   check=True, capture_output=True)
+    new, ref = ca.external("tab", str(tmp_path / "libmemo.so")), _shared_library(plain, tmp_path, "ref")
+    counts = ctypes.CDLL(str(tmp_path / "libmemo.so"))
+    hits, misses = (ctypes.c_longlong.in_dll(counts, n) for n in ("spin_ocp_memo_hits", "spin_ocp_memo_misses"))
+    for _ in range(3 * MEMO_SLOTS // 64):
+        pts = rng.uniform(-1.0, 1.0, (5, 64))  # the map's first thread takes columns 0-31, the second 32-63
+        pts[:, 16:32] = pts[:, :16]
+        for j in range(16):  # points one ulp away from one before them, in one coordinate
+            pts[j % 5, 16 + j] = np.nextafter(pts[j % 5, 16 + j], 2.0)
+        pts[:, 48:] = pts[:, 32:48]  # points met before
+        for a, b in zip(new(pts), ref(pts)):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert hits.value > 0 and misses.value > 0
 
 
 @needs_cc

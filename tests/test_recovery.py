@@ -120,6 +120,36 @@ def test_fixed_thrust_enters_the_nlp_as_its_number(problem, model):
         assert (rate_pairs == regulariser) is not touched
 
 
+def test_load_factor_and_end_accelerations_are_the_models_at_the_nodes(problem, model):
+    """The NLP reads each node's load factor and the last node's angular accelerations from the
+    first stage of the interval that node starts (a zero-length one after the last node): at a
+    perturbed point, the load-factor rows of g equal the NLP model's own nz output at nodes 1..N,
+    and the accel_tol rows its (pdot, qdot, rdot) at node N under the final controls."""
+    import dataclasses
+
+    from spin_ocp.dynamics import IY
+    from spin_ocp.recovery import baselines as bl
+    from spin_ocp.recovery.transcription import NC, build_nlp, nlp_model
+
+    small = problem.with_options(N=6, compile=False)
+    small = dataclasses.replace(small, terminal=dataclasses.replace(small.terminal, accel_tol=0.05))
+    inner = nlp_model(small)
+    spin = bl.initial_spin_state(model, small.initial)
+    nlp = build_nlp(small, spin.x, spin.u, inner, say=None)
+    N, rng = small.options.N, np.random.default_rng(4)
+    X = np.tile(spin.x, (N + 1, 1)) * (1 + 0.02 * rng.normal(size=(N + 1, spin.x.size)))
+    C = np.tile(spin.u, (N + 1, 1)) + np.r_[0.05, 0.05, 0.02, 0.0] * rng.normal(size=(N + 1, NC))
+    w = nlp.pack(X, C, np.zeros((N, NC)), 5.0)
+    g = np.asarray(nlp.g_fn(w), float).ravel()
+    phys = nlp.unpack(w)
+    rows = [i for i, lab in enumerate(nlp.g_labels) if lab.startswith("load factor nz")]
+    want = [float(inner.outputs(phys["X"][k], phys["C"][k])[IY["nz"]]) for k in range(1, N + 1)]
+    assert len(rows) == N and np.allclose(g[rows], want, rtol=1e-12, atol=1e-12)
+    acc = [i for i, lab in enumerate(nlp.g_labels) if "<= accel_tol" in lab]
+    want = np.asarray(inner.f(phys["X"][N], phys["C"][N])).ravel()[3:6]
+    assert len(acc) == 3 and np.allclose(g[acc], want, rtol=1e-12, atol=1e-12)
+
+
 def test_optimum_beats_the_baselines(result, model):
     s = result.summary()
     assert s["ipopt_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")

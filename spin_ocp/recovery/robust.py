@@ -33,10 +33,9 @@ import numpy as np
 
 from ..dynamics import BETA_BOUND, IX, SpinModel, altitude_rate
 from ..errors import DepartureError, SpinOcpError
-from ..units import G0
 from . import baselines as bl
 from .transcription import (ALT_SCALE, C_SCALE, NC, NX, R_SCALE, SLACK_NAMES, SLACK_SCALE, STATE_BOX, T_SCALE,
-                            X_SCALE, Z_SCALE, interval_function, nlp_iterations, terminal_accelerations,
+                            X_SCALE, Z_SCALE, interval_function, nlp_iterations, shoot_nodes,
                             thrust_as_constant)
 
 RHO_SOFT = 100.0
@@ -184,16 +183,13 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
     add((C[:, 1:] - C[:, :N] - h * R) / ca.DM(C_SCALE), 0.0, 0.0)
     n_min, n_max, v_max = problem.envelope()
     tc = problem.terminal
-    m = problem.aircraft.mass.mass_kg
-    xs, us = ca.MX.sym("x", NX), ca.MX.sym("u", NC)
     lost = []
     for k, sc in enumerate(scenarios):
         X = Xall[:, k * (N + 1):(k + 1) * (N + 1)]
         phi = interval_function(sc.nlp_model, opt.substeps, "rk4")
-        Xn, _ = phi.map(N)(X[:, :N], Cdyn[:, :N], Rdyn, h)
+        Xn, _, nz_nodes, w_dot_N = shoot_nodes(phi, X, Cdyn, Rdyn, h)
         add((Xn - X[:, 1:]) / ca.DM(X_SCALE), 0.0, 0.0)
-        nz_f = ca.Function("nz", [xs, us], [-sc.nlp_model.aero_force(xs, us)[2] / (m * G0)])
-        add(nz_f.map(N)(X[:, 1:], Cdyn[:, 1:]), n_min, n_max)
+        add(nz_nodes, n_min, n_max)
         add((X[IX["altitude"], :] - z[k]) / ALT_SCALE, 0.0, np.inf)
         xN, s = X[:, N], S[:, k]
         hdot = altitude_rate(xN)
@@ -202,7 +198,7 @@ def build_robust_nlp(problem, scenarios) -> RobustNLP:
             add(ca.vertcat(xN[IX[nm]] - s[1 + j], -xN[IX[nm]] - s[1 + j]), -np.inf, tc.rate_tol)
         add((hdot - xN[IX["V"]] * np.sin(tc.gamma_min)) / 10 + s[4], 0.0, np.inf)
         if tc.accel_tol is not None:
-            add(terminal_accelerations(sc.nlp_model, xN, Cdyn[:, N]), -tc.accel_tol, tc.accel_tol)
+            add(w_dot_N, -tc.accel_tol, tc.accel_tol)
         lost.append((sc.spin.x[IX["altitude"]] - z[k]) / ALT_SCALE)
         if rob.objective == "worst":
             add(tau / ALT_SCALE - lost[-1], 0.0, np.inf)

@@ -70,26 +70,47 @@ def nlp_model(problem) -> SpinModel:
 
 
 def interval_function(model, substeps, integrator="rk4") -> ca.Function:
-    """Phi(x, c, r, h) -> (x_next, c_next): one shooting interval with controls c + t r."""
+    """Phi(x, c, r, h) -> (x_next, c_next, nz, w_dot): one shooting interval with controls c + t r,
+    and at its start (x, c) the load factor and the body angular accelerations (p, q, r dot).
+
+    With RK4 these come from the first stage's model call (``SpinModel.f_load``), so the NLP
+    carries no separate derivatives of the aerodynamics for them."""
     x, c, r, h = ca.MX.sym("x", NX), ca.MX.sym("c", NC), ca.MX.sym("r", NC), ca.MX.sym("h")
-    f = model.f
+    names_in, names_out = ["x", "c", "r", "h"], ["xn", "cn", "nz", "w_dot"]
+    f = model.f_load
     if integrator == "rk4":
         dt = h / substeps
         xk, ck = x, c
+        start = None
         for _ in range(substeps):
             cm, c1 = ck + 0.5 * dt * r, ck + dt * r
-            k1 = f(xk, ck)
-            k2 = f(xk + 0.5 * dt * k1, cm)
-            k3 = f(xk + 0.5 * dt * k2, cm)
-            k4 = f(xk + dt * k3, c1)
+            k1, nz = f(xk, ck)
+            start = start or (nz, k1[IX["p"]:IX["r"] + 1])
+            k2 = f(xk + 0.5 * dt * k1, cm)[0]
+            k3 = f(xk + 0.5 * dt * k2, cm)[0]
+            k4 = f(xk + dt * k3, c1)[0]
             xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             ck = c1
-        return ca.Function("shoot_rk4", [x, c, r, h], [xk, ck], ["x", "c", "r", "h"], ["xn", "cn"])
+        return ca.Function("shoot_rk4", [x, c, r, h], [xk, ck, *start], names_in, names_out)
     z, p = ca.MX.sym("z", NX + NC), ca.MX.sym("p", NC + 1)
-    ode = {"x": z, "p": p, "ode": p[NC] * ca.vertcat(f(z[:NX], z[NX:]), p[:NC])}
+    ode = {"x": z, "p": p, "ode": p[NC] * ca.vertcat(model.f(z[:NX], z[NX:]), p[:NC])}
     integ = ca.integrator("shoot_cvodes", "cvodes", ode, 0.0, 1.0, {"abstol": 1e-8, "reltol": 1e-8})
     zf = integ(x0=ca.vertcat(x, c), p=ca.vertcat(r, h))["xf"]
-    return ca.Function("shoot_cvodes", [x, c, r, h], [zf[:NX], zf[NX:]], ["x", "c", "r", "h"], ["xn", "cn"])
+    xdot0, nz0 = f(x, c)
+    return ca.Function("shoot_cvodes", [x, c, r, h], [zf[:NX], zf[NX:], nz0, xdot0[IX["p"]:IX["r"] + 1]],
+                       names_in, names_out)
+
+
+def shoot_nodes(phi, X, C, R, h, threads=1):
+    """``phi`` mapped over the N intervals and one zero-length interval from the last node, so
+    every node's load factor and the last node's angular accelerations come from the map:
+    (x at the interval ends [NX x N], controls there [NC x N], nz at nodes 1..N [1 x N],
+    (pdot, qdot, rdot) at node N [3]). X, C are the nodes (N + 1 columns), R the rates (N), h
+    the interval length; ``threads`` > 1 runs the map on that many threads."""
+    N = R.shape[1]
+    pmap = phi.map(N + 1, "thread", threads) if threads > 1 else phi.map(N + 1)
+    Xn, Cn, nz, w_dot = pmap(X, C, ca.horzcat(R, ca.DM.zeros(NC, 1)), ca.horzcat(ca.repmat(h, 1, N), ca.DM.zeros(1, 1)))
+    return Xn[:, :N], Cn[:, :N], nz[:, 1:], w_dot[:, N]
 
 
 def thrust_as_constant(problem, u0, C, R):
@@ -101,12 +122,6 @@ def thrust_as_constant(problem, u0, C, R):
     thrust = float(u0[3])
     return (ca.vertcat(C[:NC - 1, :], ca.DM.ones(1, C.shape[1]) * thrust),
             ca.vertcat(R[:NC - 1, :], ca.DM.zeros(1, R.shape[1])))
-
-
-def terminal_accelerations(model, xN, uN):
-    """(pdot, qdot, rdot) at the final node under the final controls, rad/s^2 (the [terminal]
-    accel_tol condition: held afterwards, the final controls hold the final rates)."""
-    return model.f(xN, uN)[IX["p"]:IX["r"] + 1]
 
 
 @dataclass
@@ -196,8 +211,8 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
     Cdyn, Rdyn = thrust_as_constant(problem, u0, Call, Rk)
     # CasADi threads on the virtual machine; the generated C of a thread map runs its halves on
     # POSIX threads too, so the compiled solver uses the cores as well
-    pmap = phi.map(N, "thread", opt.threads) if (opt.threads > 1 and opt.integrator == "rk4") else phi.map(N)
-    Xn, Cn = pmap(Xk, Cdyn[:, :N], Rdyn, h)
+    threads = opt.threads if opt.integrator == "rk4" else 1
+    Xn, Cn, nz_nodes, w_dot_N = shoot_nodes(phi, Xall, Cdyn, Rdyn, h, threads)
     cont_x = (Xn - Xall[:, 1:]) / ca.DM(X_SCALE)
     cont_c = (Cn - Call[:, 1:]) / ca.DM(C_SCALE)
     g_parts, labels, lbg, ubg = [], [], [], []
@@ -214,16 +229,8 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
     cont = ca.vertcat(cont_x, cont_c)  # (17 x N), vec -> per interval
     add(cont, [f"continuity of {n} at interval {k}" for k in range(N)
                for n in STATE_NAMES + CONTROL_NAMES], 0.0, 0.0)
-    # path: load factor at nodes 1..N
-    xs, us = ca.MX.sym("x", NX), ca.MX.sym("u", NC)
-    # nz = -(aerodynamic specific force along body z) / g0, from the aerodynamic force alone (no
-    # damping tables); the full outputs Function is avoided: its Euler-angle branches give NaN
-    # second derivatives
-    from ..units import G0
-
-    nz_f = ca.Function("nz", [xs, us], [-model.aero_force(xs, us)[2] / (problem.aircraft.mass.mass_kg * G0)])
+    # path: load factor at nodes 1..N (from the first stage of the interval each node starts)
     n_min, n_max, v_max = problem.envelope()
-    nz_nodes = nz_f.map(N)(Xall[:, 1:], Cdyn[:, 1:])
     add(nz_nodes, [f"load factor nz in [{n_min:g}, {n_max:g}] at node {k}" for k in range(1, N + 1)], n_min, n_max)
     if problem.objective == "min_altitude_loss":
         add((Xall[IX["altitude"], :] - z) / ALT_SCALE, [f"altitude >= lowest altitude at node {k}"
@@ -236,7 +243,7 @@ def build_nlp(problem, x0, u0, model=None, on_iteration=None, say=None) -> Multi
         add(ca.vertcat(xN[IX[nm]] - s[1 + j], -xN[IX[nm]] - s[1 + j]), SLACK_NAMES[1 + j], -np.inf, tc.rate_tol)
     add((hdot - xN[IX["V"]] * np.sin(tc.gamma_min)) / 10 + s[4], SLACK_NAMES[4], 0.0, np.inf)
     if tc.accel_tol is not None:
-        add(terminal_accelerations(model, xN, Cdyn[:, N]), [f"terminal |{n}dot| <= accel_tol" for n in "pqr"],
+        add(w_dot_N, [f"terminal |{n}dot| <= accel_tol" for n in "pqr"],
             -tc.accel_tol, tc.accel_tol)
     g = ca.vertcat(*g_parts)
 
