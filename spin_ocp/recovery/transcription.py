@@ -23,7 +23,8 @@ contraction bound over the problem's sideslip limit needs for ``fixed_point_tol`
 re-simulation uses the full model).
 
 Constraints (scaled): continuity (state / scale), node path limits (alpha, beta, V as variable
-bounds; n_min <= nz <= n_max through the model's outputs), h_k - z >= 0, terminal
+bounds; n_min <= nz <= n_max at nodes 1..N, from the first RK4 stage of the interval each node
+starts: :func:`shoot_nodes`), h_k - z >= 0, terminal
 alpha_N - s_a <= alpha_max, |p_N|, |q_N|, |r_N| <= rate_tol + s, and
 hdot_N - V_N sin(gamma_min) + s_g >= 0 (gamma_N >= gamma_min, since hdot = V sin gamma), and,
 with [terminal] accel_tol, |pdot_N|, |qdot_N|, |rdot_N| <= accel_tol (no slack).
@@ -109,7 +110,8 @@ def shoot_nodes(phi, X, C, R, h, threads=1):
     the interval length; ``threads`` > 1 runs the map on that many threads."""
     N = R.shape[1]
     pmap = phi.map(N + 1, "thread", threads) if threads > 1 else phi.map(N + 1)
-    Xn, Cn, nz, w_dot = pmap(X, C, ca.horzcat(R, ca.DM.zeros(NC, 1)), ca.horzcat(ca.repmat(h, 1, N), ca.DM.zeros(1, 1)))
+    rates, lengths = ca.horzcat(R, ca.DM.zeros(NC, 1)), ca.horzcat(ca.repmat(h, 1, N), ca.DM.zeros(1, 1))
+    Xn, Cn, nz, w_dot = pmap(X, C, rates, lengths)
     return Xn[:, :N], Cn[:, :N], nz[:, 1:], w_dot[:, N]
 
 
