@@ -150,7 +150,7 @@ ROW_MACRO = """#define SPIN_OCP_TTV_ROW(M) \\
   }
 """
 
-VERSION = "tensor_ttv loops 2.1 (rows by axis 1), mtimes_dense sums in registers 1, table memo 2, hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
+VERSION = "tensor_ttv loops 2.1 (rows by axis 1), mtimes_dense sums in registers 1, table memo 3, hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
 MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
 
 
@@ -310,13 +310,14 @@ MEMO_MAX_DIM = 6
 #: the code units copy under the same names) and the bits of the point. The evaluation accumulates
 #: into ret, which CasADi clears before each call; a call whose ret is not all +0.0 is evaluated as
 #: written. The table is a weak thread-local symbol, so the code units of one library share it; a
-#: new thread starts with an empty table (number 0 is never given). Compiled with
-#: -DSPIN_OCP_MEMO_STATS it counts its hits and misses (the tests read them).
+#: new thread starts with an empty table (number 0 is never given). Only GCC-compatible compilers on
+#: ELF platforms (Linux, the BSDs) get the memo; elsewhere the call evaluates as CasADi wrote it.
+#: Compiled with -DSPIN_OCP_MEMO_STATS it counts its hits and misses (the tests read them).
 TABLE_MEMO = f"""#define casadi_nd_boor_memo CASADI_PREFIX(nd_boor_memo)
 #define SPIN_OCP_MEMO_SLOTS {MEMO_SLOTS}
 #define SPIN_OCP_MEMO_MAX_M {MEMO_MAX_M}
 #define SPIN_OCP_MEMO_MAX_DIM {MEMO_MAX_DIM}
-#if defined(__GNUC__)
+#if defined(__GNUC__) && defined(__ELF__)
 typedef struct {{
   casadi_int table;
   casadi_real x[SPIN_OCP_MEMO_MAX_DIM], v[SPIN_OCP_MEMO_MAX_M];
@@ -331,7 +332,7 @@ __attribute__((weak)) long long spin_ocp_memo_hits, spin_ocp_memo_misses;
 #endif
 void casadi_nd_boor_memo(casadi_int table, casadi_real* ret, casadi_int n_dims, const casadi_real* all_knots, const casadi_int* offset, const casadi_int* all_degree, const casadi_int* strides, const casadi_real* c, casadi_int m, const casadi_real* all_x, const casadi_int* lookup_mode, casadi_int* iw, casadi_real* w) {{
   /* spin_ocp: casadi_nd_boor_eval remembered per thread; a hit gives the stored bits */
-#if defined(__GNUC__)
+#if defined(__GNUC__) && defined(__ELF__)
   unsigned long long h, b;
   casadi_int k;
   spin_ocp_memo_entry* e;
