@@ -82,11 +82,11 @@ def interval_function(model, substeps, integrator="rk4") -> ca.Function:
     if integrator == "rk4":
         dt = h / substeps
         xk, ck = x, c
-        start = None
-        for _ in range(substeps):
+        for i in range(substeps):
             cm, c1 = ck + 0.5 * dt * r, ck + dt * r
             k1, nz = f(xk, ck)
-            start = start or (nz, k1[IX["p"]:IX["r"] + 1])
+            if i == 0:  # the interval's start: its node's load factor and angular accelerations
+                start = (nz, k1[IX["p"]:IX["r"] + 1])
             k2 = f(xk + 0.5 * dt * k1, cm)[0]
             k3 = f(xk + 0.5 * dt * k2, cm)[0]
             k4 = f(xk + dt * k3, c1)[0]
