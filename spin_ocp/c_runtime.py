@@ -1,5 +1,6 @@
 """Edits to the runtime helpers in the generated C of the compiled NLPs: the B-spline contraction
-as loops, and the hot helpers at -O3. Both keep the arithmetic, so results are bit for bit the same.
+as loops, the hot helpers at -O3, a memo of table values, products of fixed shape and inline moves.
+All keep the arithmetic, so results are bit for bit the same.
 
 Every B-spline table of spin_ocp evaluates, in CasADi's generated C, through the runtime routine
 ``casadi_tensor_ttv``: the contraction of the local (degree + 1)^d block of coefficients with
@@ -28,6 +29,12 @@ of one RK4 stage reads the 5-D base table's value four times and each of its fiv
 tables five times, at the same point. The call sites of constant tables go through
 ``casadi_nd_boor_memo``, which looks up (table, point) in a per-thread hash table and evaluates only
 on a miss. A hit returns the bits the evaluation stored, so results are bit for bit the same.
+
+:func:`with_shaped_products` sends each dense product of literal sizes (the 2 x 17 spline
+coefficients times the 17 basis values of the alpha-dot loop, 3 x 3 rotations, ...) to a function of
+that shape, where the compiler knows the loop bounds; :func:`with_inline_moves` writes the clears and
+copies of work vectors as builtins that GCC and Clang expand inline. At -O1 both were calls of
+general loops (a fifth of the recovery solve together). Same products in the same order, same bits.
 """
 
 from __future__ import annotations
@@ -64,7 +71,7 @@ RECURSIVE_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casa
 
 #: the same contraction as loops: an odometer over axes 2..dim, then the rows of axis 1 and the
 #: basis values of axis 0 (innermost); each output takes a row's 1-4 products in one update, in the
-#: recursion's order, and with m = 6 (the aerodynamic base tables) the outputs stay in registers
+#: recursion's order, and with m = 6 (the aerodynamic base tables) the outputs stay in vector registers
 LOOP_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_int n_dims,
     const casadi_real* all_w, const casadi_int* w_offset,
     const casadi_int* starts, const casadi_int* strides,
@@ -110,7 +117,7 @@ LOOP_TTV = """void casadi_tensor_ttv(casadi_real* ret, casadi_int dim, casadi_in
       for (i = 0; i < n_w0 && i < 4; ++i) ww[i] = wt1 * w0[i];
       if (m == 6) {
         acc = acc6;
-        SPIN_OCP_TTV_ROW(6)
+        SPIN_OCP_TTV_ROW6
       } else {
         acc = ret;
         SPIN_OCP_TTV_ROW(m)
@@ -148,9 +155,37 @@ ROW_MACRO = """#define SPIN_OCP_TTV_ROW(M) \\
       for (j = 0; j < (M); ++j) acc[j] += wwi * coeff[i * (M) + j]; \\
     } \\
   }
+
+/* the six-output row in vector lanes (4 + 2), where GCC and Clang have vector types: each lane
+   takes its output's products in the scalar row's order, so the same bits */
+#if defined(__GNUC__)
+typedef double spin_ocp_v4d __attribute__((vector_size(32)));
+typedef double spin_ocp_v2d __attribute__((vector_size(16)));
+#define SPIN_OCP_LANES(T, A, O, N) { \\
+  T a_, c0_, c1_, c2_, c3_; \\
+  __builtin_memcpy(&a_, (A) + (O), sizeof a_); \\
+  __builtin_memcpy(&c0_, coeff + (O), sizeof a_); \\
+  if (n_w0 >= 2) __builtin_memcpy(&c1_, coeff + 6 + (O), sizeof a_); \\
+  if (n_w0 >= 3) __builtin_memcpy(&c2_, coeff + 12 + (O), sizeof a_); \\
+  if (n_w0 >= 4) __builtin_memcpy(&c3_, coeff + 18 + (O), sizeof a_); \\
+  if ((N) == 1) a_ = a_ + ww[0] * c0_; \\
+  else if ((N) == 2) a_ = a_ + ww[0] * c0_ + ww[1] * c1_; \\
+  else if ((N) == 3) a_ = a_ + ww[0] * c0_ + ww[1] * c1_ + ww[2] * c2_; \\
+  else a_ = a_ + ww[0] * c0_ + ww[1] * c1_ + ww[2] * c2_ + ww[3] * c3_; \\
+  __builtin_memcpy((A) + (O), &a_, sizeof a_); }
+#define SPIN_OCP_TTV_ROW6 \\
+  if (n_w0 >= 1 && n_w0 <= 4) { \\
+    SPIN_OCP_LANES(spin_ocp_v4d, acc, 0, n_w0) \\
+    SPIN_OCP_LANES(spin_ocp_v2d, acc, 4, n_w0) \\
+  } else { \\
+    SPIN_OCP_TTV_ROW(6) \\
+  }
+#else
+#define SPIN_OCP_TTV_ROW6 SPIN_OCP_TTV_ROW(6)
+#endif
 """
 
-VERSION = "tensor_ttv loops 2.1 (rows by axis 1), mtimes_dense sums in registers 1, table memo 3, hot helpers O3 + AVX2 clones"  #: part of the cache key of compiled code (a new version compiles anew)
+VERSION = "tensor_ttv loops 2.1 (rows by axis 1), mtimes_dense sums in registers 1, table memo 3, hot helpers O3 + AVX2 clones, leaf helpers O3, shaped products 1, inline moves 1, six-output rows in lanes 1"  #: part of the cache key of compiled code (a new version compiles anew)
 MAX_DIM = 16  #: tables with more axes fall back to CasADi's recursion (spin_ocp's have at most 5)
 
 
@@ -183,8 +218,8 @@ PLAIN_MTIMES = """void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow
 #: results are bit for bit the same. CasADi's calls (2 x 17 spline coefficients times 17 basis
 #: values, 3 x 3 rotations, ...) never overlap z with x or y; where they would, CasADi's loops run
 REGISTER_MTIMES = """#define SPIN_OCP_OVERLAP(a, na, b, nb) ((unsigned long long) (a) < (unsigned long long) ((b) + (nb)) && (unsigned long long) (b) < (unsigned long long) ((a) + (na)))
-void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int ncol_x,
-    const casadi_real* y, casadi_int ncol_y, casadi_real* z, casadi_int tr) {
+static inline __attribute__((always_inline)) void spin_ocp_mtimes_dense_body(const casadi_real* x,
+    casadi_int nrow_x, casadi_int ncol_x, const casadi_real* y, casadi_int ncol_y, casadi_real* z, casadi_int tr) {
   /* spin_ocp: CasADi's dense product with the sums in registers; same products in the same order */
   casadi_int i, j, k, nz;
   const casadi_real *yi, *xj;
@@ -236,7 +271,51 @@ void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int nco
     }
   }
 }
+void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int ncol_x,
+    const casadi_real* y, casadi_int ncol_y, casadi_real* z, casadi_int tr) {
+  spin_ocp_mtimes_dense_body(x, nrow_x, ncol_x, y, ncol_y, z, tr);
+}
 """
+
+#: one dense product of fixed shape (nrow_x, ncol_x, ncol_y, tr): the same loops with the sizes
+#: known to the compiler, so that it unrolls them; same products in the same order
+SHAPED_MTIMES = """SPIN_OCP_SHAPED void spin_ocp_mtimes_dense_{r}_{c}_{k}_{t}(const casadi_real* x, const casadi_real* y, casadi_real* z) {{
+  spin_ocp_mtimes_dense_body(x, {r}, {c}, y, {k}, z, {t});
+}}
+"""
+SHAPED_MACRO = """#if defined(__GNUC__) && !defined(__clang__)
+#define SPIN_OCP_SHAPED static __attribute__((optimize("O3")))
+#else
+#define SPIN_OCP_SHAPED static
+#endif
+"""
+#: a call of the dense product with literal sizes: (x, nrow_x, ncol_x, y, ncol_y, z, tr)
+_SHAPED_CALL = re.compile(r"\bcasadi_mtimes_dense\(([^,()]+|\(&\w+\)), ?(\d+), ?(\d+), ?([^,()]+|\(&\w+\)), ?(\d+), "
+                          r"?([^,()]+|\(&\w+\)), ?([01])\);")
+
+
+def with_shaped_products(c_text: str) -> tuple[str, bool]:
+    """``(text, replaced)``: ``c_text`` (after :func:`with_register_products`) with every call of
+    the dense product whose sizes are literals going to a function of that shape
+    (:data:`SHAPED_MTIMES`, defined after the helper), or unchanged (``replaced`` False) where the
+    register product is absent. Same products in the same order, so the same bits."""
+    marker = "  spin_ocp_mtimes_dense_body(x, nrow_x, ncol_x, y, ncol_y, z, tr);\n}\n"
+    at = c_text.find(marker)
+    if at < 0:
+        return c_text, False
+    at += len(marker)
+    shapes = {}
+
+    def shaped(m):
+        x, r, c, y, k, z, t = m.groups()
+        shapes[(r, c, k, t)] = None
+        return f"spin_ocp_mtimes_dense_{r}_{c}_{k}_{t}({x}, {y}, {z});"
+
+    body = _SHAPED_CALL.sub(shaped, c_text[at:])
+    if not shapes:
+        return c_text, False
+    defs = "".join(SHAPED_MTIMES.format(r=r, c=c, k=k, t=t) for r, c, k, t in sorted(shapes))
+    return c_text[:at] + SHAPED_MACRO + defs + body, True
 
 
 def _recursive_fallback() -> str:
@@ -250,6 +329,13 @@ def _recursive_fallback() -> str:
 #: with the AD seeds); compiled at -O3 inside otherwise -O1 code, where GCC allows it
 HOT_HELPERS = ("casadi_tensor_ttv", "casadi_mtimes_dense", "casadi_nd_boor_eval", "casadi_de_boor",
                "casadi_nd_boor_memo")
+#: the small helpers the generated functions call thousands of times per evaluation (clearing and
+#: copying work vectors, dot products, sparse products and transposes): at -O1 their loops run one
+#: element per step (a tenth of the N = 100 recovery's solve); at -O3 they are vectorised where that
+#: keeps the arithmetic (no reassociated sums), with no CPU-specific clones (direct calls)
+LEAF_HELPERS = ("casadi_copy", "casadi_fill", "casadi_clear", "casadi_scal", "casadi_dot", "casadi_trans",
+                "casadi_densify", "casadi_sparsify", "casadi_project", "casadi_mtimes",
+                "casadi_mtimes_dense_sparse")
 HOT_MACRO = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__)
 #define SPIN_OCP_HOT __attribute__((optimize("O3"), target_clones("avx2", "default")))
 #elif defined(__GNUC__) && !defined(__clang__)
@@ -257,24 +343,33 @@ HOT_MACRO = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64_
 #else
 #define SPIN_OCP_HOT
 #endif
+#if defined(__GNUC__) && !defined(__clang__)
+#define SPIN_OCP_LEAF __attribute__((optimize("O3")))
+#else
+#define SPIN_OCP_LEAF
+#endif
 """
 
 
+def _marked(text: str, names, mark: str) -> str:
+    pattern = re.compile(rf"^((?:void|casadi_real|casadi_int) (?:{'|'.join(names)})\()", re.MULTILINE)
+    return pattern.sub(rf"{mark}\n\1", text)
+
+
 def with_hot_helpers(c_text: str) -> str:
-    """``c_text`` with the definitions of :data:`HOT_HELPERS` marked ``SPIN_OCP_HOT`` (-O3 under
-    GCC, nothing elsewhere): the same arithmetic, vectorised. The mark sits on its own line, so
-    the helpers stay recognisable to :func:`spin_ocp.compile_cache.split_code`."""
-    names = "|".join(HOT_HELPERS)
-    pattern = re.compile(rf"^(void (?:{names})\()", re.MULTILINE)
+    """``c_text`` with the definitions of :data:`HOT_HELPERS` marked ``SPIN_OCP_HOT`` and of
+    :data:`LEAF_HELPERS` ``SPIN_OCP_LEAF`` (-O3 under GCC, nothing elsewhere): the same arithmetic,
+    vectorised. The mark sits on its own line, so the helpers stay recognisable to
+    :func:`spin_ocp.compile_cache.split_code`."""
     # CasADi writes its runtime helpers before the sparsity patterns, constants and functions: the
-    # pattern scans that head only (the whole text of a large NLP is 100+ MB, mostly constants)
+    # patterns scan that head only (the whole text of a large NLP is 100+ MB, mostly constants)
     end = c_text.find("\nstatic const casadi_")
     end = len(c_text) if end < 0 else end
-    marked, n = pattern.subn(r"SPIN_OCP_HOT\n\1", c_text[:end])
-    if n == 0:
+    head = _marked(_marked(c_text[:end], HOT_HELPERS, "SPIN_OCP_HOT"), LEAF_HELPERS, "SPIN_OCP_LEAF")
+    if head == c_text[:end]:
         return c_text
-    at = marked.find("SPIN_OCP_HOT\n")
-    return marked[:at] + HOT_MACRO + marked[at:] + c_text[end:]
+    at = min(i for i in (head.find("SPIN_OCP_HOT\n"), head.find("SPIN_OCP_LEAF\n")) if i >= 0)
+    return head[:at] + HOT_MACRO + head[at:] + c_text[end:]
 
 
 def with_register_products(c_text: str) -> tuple[str, bool]:
@@ -404,3 +499,54 @@ def with_table_memo(c_text: str) -> tuple[str, bool]:
     if not numbers:
         return c_text, False
     return c_text[:end] + TABLE_MEMO + body, True
+
+
+#: ``casadi_clear`` / ``casadi_copy`` of a literal number of values between work vectors of a
+#: generated function (``w12``, ``(&w3)``, ``w7+5``). CasADi gives each work vector its own region of
+#: ``w``, never null, so a copy between two different ones never overlaps
+_WORK = r"(w\d+|\(&w\d+\))(\+\d+)?"
+_CLEAR_CALL = re.compile(rf"\bcasadi_clear\({_WORK}, (\d+)\);")
+_COPY_CALL = re.compile(rf"\bcasadi_copy\({_WORK}, (\d+), {_WORK}\);")
+
+
+def _name(ref: str) -> str:
+    return ref.strip("(&)")
+
+
+def with_inline_moves(c_text: str) -> tuple[str, bool]:
+    """``(text, replaced)``: ``c_text`` with the clears and copies of a literal number of values
+    between work vectors (:data:`_CLEAR_CALL`, :data:`_COPY_CALL`) as ``__builtin_memset`` and
+    ``__builtin_memcpy``, which GCC and Clang expand inline (a call each at -O1 otherwise, a tenth
+    of the recovery solve): zeros and copied bits, as before. A copy within one work vector keeps
+    CasADi's call; so does every other call, and every compiler but GCC and Clang."""
+    at = c_text.find("\nstatic const casadi_")  # the functions follow the runtime helpers
+    if at < 0:
+        return c_text, False
+    n = 0
+
+    def clear(m):
+        nonlocal n
+        n += 1
+        return f"SPIN_OCP_CLEAR({m.group(1)}{m.group(2) or ''}, {m.group(3)});"
+
+    def copy(m):
+        nonlocal n
+        src, so, k, dst, do = m.groups()
+        if _name(src) == _name(dst):
+            return m.group(0)
+        n += 1
+        return f"SPIN_OCP_COPY({src}{so or ''}, {k}, {dst}{do or ''});"
+
+    body = _COPY_CALL.sub(copy, _CLEAR_CALL.sub(clear, c_text[at:]))
+    if n == 0:
+        return c_text, False
+    return c_text[:at] + "\n" + INLINE_MOVES + body, True
+
+
+INLINE_MOVES = """#if defined(__GNUC__)
+#define SPIN_OCP_CLEAR(x, n) __builtin_memset(x, 0, (n) * sizeof(casadi_real))
+#define SPIN_OCP_COPY(x, n, y) __builtin_memcpy(y, x, (n) * sizeof(casadi_real))
+#else
+#define SPIN_OCP_CLEAR(x, n) casadi_clear(x, n)
+#define SPIN_OCP_COPY(x, n, y) casadi_copy(x, n, y)
+#endif"""

@@ -25,7 +25,8 @@ others wait for it and then load its library.
 Compilation: the generated file's large constant arrays (the B-spline tables and their
 derivatives, and the large sparsity patterns) are split into a second translation unit,
 assembled from raw bytes (or compiled without optimisation), in parallel with the code itself
-(``-O1`` by default): the tables need no optimiser and were most of gcc's time.
+(``-O1`` by default, its functions below :data:`SMALL_FUNCTION_BYTES` at -O2 under GCC): the tables
+need no optimiser and were most of gcc's time.
 """
 
 from __future__ import annotations
@@ -51,8 +52,12 @@ ENV_CACHE = "SPIN_OCP_CACHE"
 ENV_FLAGS = "SPIN_OCP_CFLAGS"  #: optimisation flags of the code units, e.g. "-O2" (default -O1)
 LIBRARY = "code.so"
 META = "meta.json"
-FORMAT = 2  #: version of the entry layout and build (2: tables assembled from raw doubles); part of the key
+FORMAT = 3  #: version of the entry layout and build (2: tables assembled from raw doubles, 3: small functions at -O2); part of the key
 DEFAULT_FLAGS = ("-O1",)
+#: at the default flags, GCC compiles the generated functions smaller than this (bytes of C) at -O2.
+#: In the N = 100 recovery that is all but its six largest functions (0.6-1.9 MB each): its solve ran
+#: 4 % faster for 5 s more of compiling. -O2 on the largest as well gained nothing more for 14 s more.
+SMALL_FUNCTION_BYTES = 500_000
 DATA_FLAGS = ("-O0",)
 DATA_BIN = "data.bin"  #: raw doubles of the constant tables, read by the assembler (.incbin)
 
@@ -371,11 +376,39 @@ def split_code(code: str, parts=2, min_bytes=2_000_000):
     return units
 
 
+SMALL_AT_O2 = """#if defined(__GNUC__) && !defined(__clang__)
+#define SPIN_OCP_SMALL_FUNCTION __attribute__((optimize("O2")))
+#else
+#define SPIN_OCP_SMALL_FUNCTION
+#endif
+"""
+_UNIT_FDEF = re.compile(r"^(?:static )?int casadi_f\d+\(", re.MULTILINE)
+
+
+def with_small_functions_at_o2(unit: str, limit=SMALL_FUNCTION_BYTES) -> str:
+    """A code unit of :func:`split_code` with its functions below ``limit`` bytes marked
+    ``SPIN_OCP_SMALL_FUNCTION`` (-O2 under GCC, nothing elsewhere); the definition lines keep
+    their start, so the unit reads as before."""
+    starts = [m.start() for m in _UNIT_FDEF.finditer(unit)]
+    if not starts:
+        return unit
+    ends = starts[1:] + [len(unit)]
+    out, last = [], 0
+    for a, b in zip(starts, ends):
+        if b - a < limit:
+            out += [unit[last:a], "SPIN_OCP_SMALL_FUNCTION "]
+            last = a
+    out.append(unit[last:])
+    return SMALL_AT_O2 + "".join(out)
+
+
 def _compile(compiler, folder, c_text, flags, say, name):
     code, data = split_constants(c_text)
     objs, procs, units = [], [], []
     # twice as many code units as cores, dealt by cost: the cores stay busy while the dearest finishes
     for i, text in enumerate(split_code(code, parts=max(1, min(2 * (os.cpu_count() or 1), 8)))):
+        if tuple(flags) == DEFAULT_FLAGS:
+            text = with_small_functions_at_o2(text)
         (folder / f"code{i}.c").write_text(text)
         units.append((f"code{i}.c", flags))
 

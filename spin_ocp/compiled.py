@@ -43,7 +43,8 @@ import casadi as ca
 
 from . import compile_cache as cc
 from .c_runtime import VERSION as RUNTIME_VERSION
-from .c_runtime import with_hot_helpers, with_loop_contraction, with_register_products, with_table_memo
+from .c_runtime import (with_hot_helpers, with_inline_moves, with_loop_contraction, with_register_products,
+                        with_shaped_products, with_table_memo)
 from .errors import SpinOcpError
 
 ENV_COMPILE = "SPIN_OCP_COMPILE"
@@ -103,7 +104,8 @@ def generated_c(functions) -> str:
     for f in functions:
         gen.add(f)
     text = with_loop_contraction(gen.dump())[0]
-    text = with_table_memo(with_register_products(text)[0])[0]
+    text = with_shaped_products(with_register_products(text)[0])[0]
+    text = with_inline_moves(with_table_memo(text)[0])[0]
     return with_hot_helpers(text)
 
 

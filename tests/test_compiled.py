@@ -557,7 +557,7 @@ def test_hot_helpers_marked_and_bit_for_bit(tmp_path):
     once); the marked library (here with its AVX2 clones where the CPU has AVX2) gives exactly the
     unmarked one's value, Jacobian and Hessian, and
     a later translation unit of split_code still holds its own static copies of the helpers."""
-    from spin_ocp.c_runtime import HOT_HELPERS, HOT_MACRO, with_hot_helpers, with_loop_contraction
+    from spin_ocp.c_runtime import HOT_HELPERS, HOT_MACRO, LEAF_HELPERS, with_hot_helpers, with_loop_contraction
 
     rng = np.random.default_rng(7)
     gen = ca.CodeGenerator("tab", {})
@@ -567,6 +567,9 @@ def test_hot_helpers_marked_and_bit_for_bit(tmp_path):
     assert hot.count(HOT_MACRO) == 1 and hot.count("#define SPIN_OCP_HOT") == 3  # x86-64 glibc, GCC, others
     marked = [h for h in HOT_HELPERS if f"SPIN_OCP_HOT\nvoid {h}(" in hot]
     assert set(marked) == {h for h in HOT_HELPERS if f"\nvoid {h}(" in text} and "casadi_tensor_ttv" in marked
+    leaf = [h for h in LEAF_HELPERS if re.search(rf"SPIN_OCP_LEAF\n(void|casadi_real|casadi_int) {h}\(", hot)]
+    assert set(leaf) == {h for h in LEAF_HELPERS if re.search(rf"\n(void|casadi_real|casadi_int) {h}\(", text)}
+    assert "casadi_clear" in leaf and "casadi_copy" in leaf
     assert with_hot_helpers("int f(void);\n") == "int f(void);\n"
     ref, new = _shared_library(text, tmp_path, "ref"), _shared_library(hot, tmp_path, "hot")
     for _ in range(100):
@@ -575,6 +578,65 @@ def test_hot_helpers_marked_and_bit_for_bit(tmp_path):
             assert np.array_equal(np.asarray(a), np.asarray(b))
     units = cc.split_code(hot, parts=2, min_bytes=0)
     assert len(units) == 2 and "SPIN_OCP_HOT\nstatic void casadi_tensor_ttv(" in units[1]
+
+
+def _alpha_dot_like_function():
+    """Dense 2 x 17 and 3 x 3 products of a spline basis, fed back three times (the shape of the
+    alpha-dot loop), with its Jacobian and a weighted Hessian: CasADi writes them with literal-size
+    dense products, clears and copies of work vectors."""
+    x, w = ca.MX.sym("x", 3), ca.MX.sym("w", 2)
+    knots = [[-1.0] * 4 + list(np.linspace(-0.9, 0.9, 13)) + [1.0] * 4]
+    W = ca.reshape(ca.sin(x[0] * ca.DM(np.arange(1.0, 35.0)) / 7.0), 2, 17)
+    R = ca.reshape(ca.cos(x[2] * ca.DM(np.arange(1.0, 10.0))), 3, 3)
+    y, s = ca.vertcat(0.1, -0.2), x[1]
+    for _ in range(3):
+        basis = ca.bspline(ca.fmin(ca.fmax(s, -1.0), 1.0), np.eye(17).ravel().tolist(), knots, [3], 17, {})
+        y = ca.mtimes(W, basis)
+        s = x[1] + 0.3 * ca.tanh(y[0]) - 0.1 * (R @ ca.vertcat(y, x[2]))[1]
+    out = ca.vertcat(y, s)
+    return ca.Function("tab", [x, w], [out, ca.jacobian(out, x), ca.hessian(ca.dot(w, out[:2]), x)[0]])
+
+
+@needs_cc
+def test_shaped_products_inline_moves_and_small_functions_at_o2_are_bit_for_bit(tmp_path):
+    """The dense products of literal size go to functions of their shape, the clears and copies
+    between work vectors become builtins, and split units mark their small functions -O2: the
+    library (one unit, and split in two) gives exactly the value, Jacobian and Hessian of the
+    text without these edits."""
+    import subprocess
+
+    from spin_ocp.c_runtime import with_inline_moves, with_register_products, with_shaped_products
+
+    gen = ca.CodeGenerator("tab", {})
+    gen.add(_alpha_dot_like_function())
+    ref = with_register_products(gen.dump())[0]
+    shaped, did_shape = with_shaped_products(ref)
+    new, did_move = with_inline_moves(shaped)
+    assert did_shape and did_move
+    body = new[new.find("\nstatic const casadi_"):]
+    assert "spin_ocp_mtimes_dense_2_17_1_0(" in body and "spin_ocp_mtimes_dense_3_3_1_0(" in body
+    assert not re.search(r"casadi_mtimes_dense\([^;]*, \d+, \d+, [^;]*, \d+, [^;]*, [01]\);", body)
+    assert "SPIN_OCP_CLEAR(" in body and "SPIN_OCP_COPY(" in body
+    assert not re.search(r"\bcasadi_(clear|copy)\((w\d+|\(&w\d+\))(\+\d+)?, \d+\);", body)
+    assert with_shaped_products("int f(void);\n") == ("int f(void);\n", False)
+    assert with_inline_moves("int f(void);\n") == ("int f(void);\n", False)
+    units = [cc.with_small_functions_at_o2(u, limit=10_000) for u in cc.split_code(new, parts=2, min_bytes=0)]
+    assert len(units) == 2 and all(u.startswith(cc.SMALL_AT_O2) for u in units)
+    assert any("SPIN_OCP_SMALL_FUNCTION int casadi_f" in u for u in units)
+    cmd = list(cc.find_compiler().command)
+    for i, u in enumerate(units):
+        (tmp_path / f"u{i}.c").write_text(u)
+        subprocess.run(cmd + ["-O1", "-fPIC", "-c", f"u{i}.c", "-o", f"u{i}.o"], cwd=tmp_path, check=True,
+                       capture_output=True)
+    subprocess.run(cmd + ["-shared", "-o", "libsplit.so"] + [f"u{i}.o" for i in range(2)] + ["-lm"], cwd=tmp_path,
+                   check=True, capture_output=True)
+    split = ca.external("tab", str(tmp_path / "libsplit.so"))
+    reference, one_unit = _shared_library(ref, tmp_path, "ref"), _shared_library(new, tmp_path, "new")
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        x, w = rng.uniform(-1.2, 1.2, 3), rng.normal(size=2)
+        for a, b, c in zip(reference(x, w), one_unit(x, w), split(x, w)):
+            assert np.array_equal(np.asarray(a), np.asarray(b)) and np.array_equal(np.asarray(a), np.asarray(c))
 
 
 @needs_cc

@@ -36,6 +36,28 @@ def test_flat_api_is_lazy_and_complete():
         spin_ocp.no_such_name  # noqa: B018
 
 
+@pytest.mark.parametrize("given", [None, "2"])
+def test_command_line_sets_blas_threads_before_numpy_loads_unless_given(given):
+    """The command line's module sets OPENBLAS_NUM_THREADS to 1 before anything imports numpy
+    (OpenBLAS reads it once, when it loads); a value the environment gives is kept."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    code = ("import os, sys, importlib.abc\n"
+            "class Watch(importlib.abc.MetaPathFinder):\n"
+            "    def find_spec(self, name, path, target=None):\n"
+            "        if name == 'numpy':\n"
+            "            print('numpy', os.environ.get('OPENBLAS_NUM_THREADS'))\n"
+            "        return None\n"
+            "sys.meta_path.insert(0, Watch())\n"
+            "import spin_ocp.cli\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[0] == f"numpy {given or '1'}"
+
+
 def test_progress_bars(capsys):
     from spin_ocp.progress import Silent, bars_on, progress, progress_enabled
 

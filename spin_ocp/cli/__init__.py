@@ -4,10 +4,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
-from ..errors import SpinOcpError
-from ..results import OutputExistsError
+#: BLAS threads of the command line (numpy's and the one under Ipopt's MUMPS) unless the environment
+#: sets them: spin_ocp's dense matrices are small, and idle BLAS threads took CPU from the solvers'
+#: threaded maps (the N = 100 recovery solved 4 % faster on one). Set before numpy or CasADi loads.
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault(*BLAS_THREADS)
+
+from ..errors import SpinOcpError  # noqa: E402
+from ..results import OutputExistsError  # noqa: E402
 
 #: subcommand modules under spin_ocp.cli, each with add_parser(subparsers)
 COMMANDS = ("tables", "trim", "simulate", "spin_modes", "continuation", "atlas", "recover",
