@@ -290,7 +290,7 @@ SHAPED_MACRO = """#if defined(__GNUC__) && !defined(__clang__)
 #endif
 """
 #: a call of the dense product with literal sizes: (x, nrow_x, ncol_x, y, ncol_y, z, tr)
-_SHAPED_CALL = re.compile(r"\bcasadi_mtimes_dense\(([^,()]+|\(&\w+\)), ?(\d+), ?(\d+), ?([^,()]+|\(&\w+\)), ?(\d+), "
+_SHAPED_CALL = re.compile(r"(?<=\s)casadi_mtimes_dense\(([^,()]+|\(&\w+\)), ?(\d+), ?(\d+), ?([^,()]+|\(&\w+\)), ?(\d+), "
                           r"?([^,()]+|\(&\w+\)), ?([01])\);")
 
 
@@ -311,11 +311,19 @@ def with_shaped_products(c_text: str) -> tuple[str, bool]:
         shapes[(r, c, k, t)] = None
         return f"spin_ocp_mtimes_dense_{r}_{c}_{k}_{t}({x}, {y}, {z});"
 
-    body = _SHAPED_CALL.sub(shaped, c_text[at:])
+    start = _functions_start(c_text, at)
+    body = _SHAPED_CALL.sub(shaped, c_text[start:])
     if not shapes:
         return c_text, False
     defs = "".join(SHAPED_MTIMES.format(r=r, c=c, k=k, t=t) for r, c, k, t in sorted(shapes))
-    return c_text[:at] + SHAPED_MACRO + defs + body, True
+    return c_text[:at] + SHAPED_MACRO + defs + c_text[at:start] + body, True
+
+
+def _functions_start(c_text: str, at: int) -> int:
+    """Where the generated functions begin (after ``at``; their calls are rewritten, not the
+    constant tables before them, nine tenths of a large NLP's text), or the end of the text."""
+    first = c_text.find("\nstatic int casadi_f", at)
+    return len(c_text) if first < 0 else first
 
 
 def _recursive_fallback() -> str:
@@ -505,8 +513,8 @@ def with_table_memo(c_text: str) -> tuple[str, bool]:
 #: generated function (``w12``, ``(&w3)``, ``w7+5``). CasADi gives each work vector its own region of
 #: ``w``, never null, so a copy between two different ones never overlaps
 _WORK = r"(w\d+|\(&w\d+\))(\+\d+)?"
-_CLEAR_CALL = re.compile(rf"\bcasadi_clear\({_WORK}, (\d+)\);")
-_COPY_CALL = re.compile(rf"\bcasadi_copy\({_WORK}, (\d+), {_WORK}\);")
+_CLEAR_CALL = re.compile(rf"(?<=\s)casadi_clear\({_WORK}, (\d+)\);")
+_COPY_CALL = re.compile(rf"(?<=\s)casadi_copy\({_WORK}, (\d+), {_WORK}\);")
 
 
 def _name(ref: str) -> str:
@@ -537,10 +545,11 @@ def with_inline_moves(c_text: str) -> tuple[str, bool]:
         n += 1
         return f"SPIN_OCP_COPY({src}{so or ''}, {k}, {dst}{do or ''});"
 
-    body = _COPY_CALL.sub(copy, _CLEAR_CALL.sub(clear, c_text[at:]))
+    start = _functions_start(c_text, at)
+    body = _COPY_CALL.sub(copy, _CLEAR_CALL.sub(clear, c_text[start:]))
     if n == 0:
         return c_text, False
-    return c_text[:at] + "\n" + INLINE_MOVES + body, True
+    return c_text[:at] + "\n" + INLINE_MOVES + c_text[at:start] + body, True
 
 
 INLINE_MOVES = """#if defined(__GNUC__)
