@@ -23,7 +23,7 @@ The compiled-code cache is a fresh temporary folder (SPIN_OCP_CACHE) for the run
 compile is measured cold; --cache DIR keeps one.
 
 Writes bench/results/all.json (medians, ratios, repeats, machine). Never part of pytest.
-Default run about 36 minutes on 2 CPUs (26 of them the rockit peer; --no-rockit leaves about 9);
+Default run about 17 minutes on 2 CPUs (11 of them the rockit peer; --no-rockit leaves about 6);
 --quick about 2-3 minutes.
 """
 
