@@ -429,6 +429,20 @@ def _shared_library(text, folder, name):
     return ca.external("tab", str(lib))
 
 
+def _split_library(units, folder):
+    """The code units compiled at -O1 each and linked into one library (the function ``tab``)."""
+    import subprocess
+
+    cmd = list(cc.find_compiler().command)
+    for i, u in enumerate(units):
+        (folder / f"u{i}.c").write_text(u)
+        subprocess.run(cmd + ["-O1", "-fPIC", "-c", f"u{i}.c", "-o", f"u{i}.o"], cwd=folder, check=True,
+                       capture_output=True)
+    subprocess.run(cmd + ["-shared", "-o", "libsplit.so"] + [f"u{i}.o" for i in range(len(units))] + ["-lm"],
+                   cwd=folder, check=True, capture_output=True)
+    return ca.external("tab", str(folder / "libsplit.so"))
+
+
 @needs_cc
 @pytest.mark.parametrize("sizes,m", [((3, 4, 5, 4, 3), 6), ((5, 3, 4), 2), ((4,), 3), ((3, 3), 1),
                                      ((4,), 6), ((3, 4), 6), ((3, 4, 5, 4), 34)])
@@ -603,7 +617,6 @@ def test_shaped_products_inline_moves_and_small_functions_at_o2_are_bit_for_bit(
     between work vectors become builtins, and split units mark their small functions -O2: the
     library (one unit, and split in two) gives exactly the value, Jacobian and Hessian of the
     text without these edits."""
-    import subprocess
 
     from spin_ocp.c_runtime import with_inline_moves, with_register_products, with_shaped_products
 
@@ -623,14 +636,7 @@ def test_shaped_products_inline_moves_and_small_functions_at_o2_are_bit_for_bit(
     units = [cc.with_small_functions_at_o2(u, limit=10_000) for u in cc.split_code(new, parts=2, min_bytes=0)]
     assert len(units) == 2 and all(u.startswith(cc.SMALL_AT_O2) for u in units)
     assert any("SPIN_OCP_SMALL_FUNCTION int casadi_f" in u for u in units)
-    cmd = list(cc.find_compiler().command)
-    for i, u in enumerate(units):
-        (tmp_path / f"u{i}.c").write_text(u)
-        subprocess.run(cmd + ["-O1", "-fPIC", "-c", f"u{i}.c", "-o", f"u{i}.o"], cwd=tmp_path, check=True,
-                       capture_output=True)
-    subprocess.run(cmd + ["-shared", "-o", "libsplit.so"] + [f"u{i}.o" for i in range(2)] + ["-lm"], cwd=tmp_path,
-                   check=True, capture_output=True)
-    split = ca.external("tab", str(tmp_path / "libsplit.so"))
+    split = _split_library(units, tmp_path)
     reference, one_unit = _shared_library(ref, tmp_path, "ref"), _shared_library(new, tmp_path, "new")
     rng = np.random.default_rng(11)
     for _ in range(50):
@@ -646,7 +652,6 @@ def test_code_units_dealt_by_cost_link_to_the_same_library(tmp_path):
     function's unit, each heading comment with its function, and the split library gives exactly
     the single unit's value, Jacobian and Hessian."""
     import re
-    import subprocess
 
     x, Z = ca.MX.sym("x", 3), ca.MX.sym("z", 24)
     inner = ca.Function("inner", [x], [ca.sin(x) * ca.exp(x[0]) + ca.sumsqr(x) * ca.cos(x[2])])
@@ -663,14 +668,7 @@ def test_code_units_dealt_by_cost_link_to_the_same_library(tmp_path):
         for m in re.finditer(r"^int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
                              r"casadi_real\* w, int mem\) \{", u, re.MULTILINE):
             assert u[:m.start()].rstrip().endswith("*/")  # its heading comment
-    cmd = list(cc.find_compiler().command)
-    for i, u in enumerate(units):
-        (tmp_path / f"u{i}.c").write_text(u)
-        subprocess.run(cmd + ["-O1", "-fPIC", "-c", f"u{i}.c", "-o", f"u{i}.o"], cwd=tmp_path, check=True,
-                       capture_output=True)
-    subprocess.run(cmd + ["-shared", "-o", "libsplit.so"] + [f"u{i}.o" for i in range(3)] + ["-lm"], cwd=tmp_path,
-                   check=True, capture_output=True)
-    split, single = ca.external("tab", str(tmp_path / "libsplit.so")), _shared_library(text, tmp_path, "single")
+    split, single = _split_library(units, tmp_path), _shared_library(text, tmp_path, "single")
     rng = np.random.default_rng(5)
     for _ in range(20):
         z = rng.uniform(-1.0, 1.0, 24)
