@@ -518,6 +518,7 @@ _COPY_CALL = re.compile(rf"(?<=\s)casadi_copy\({_WORK}, (\d+), {_WORK}\);")
 
 
 def _name(ref: str) -> str:
+    """The work vector a reference names: ``w3`` for ``(&w3)`` and ``w3``."""
     return ref.strip("(&)")
 
 
