@@ -39,8 +39,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-# BLAS on one thread, as the spin-ocp command line runs it (spin_ocp.cli.BLAS_THREADS); set before numpy loads
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# BLAS threads as the spin-ocp command line sets them (importing it sets them, before numpy loads)
+from spin_ocp.cli import BLAS_THREADS  # noqa: E402,F401
 
 import bench_codegen  # noqa: E402
 import bench_jsbsim_anchor  # noqa: E402
