@@ -337,3 +337,27 @@ def test_a_smaller_yaw_roll_inertia_difference_spins_faster():
     base, fast = (targets.table1_values(SpinModel(a)) for a in (ac, low))
     assert fast["omega_star"] / base["omega_star"] == pytest.approx(math.sqrt(1 / 0.77), rel=0.03)
     assert abs(fast["alpha_deg"] - base["alpha_deg"]) < 5.0
+
+
+def test_a_real_search_draws_the_recovery_of_its_start_and_best_set(tmp_path):
+    """One real evaluation: the figure of the recovery is written, and the best set's quiet-window
+    rates in calibration.json (the final evaluation) are those of the recovery histories."""
+    from spin_ocp.synthetic.targets import recovery_histories
+
+    values, _ = read_calibration(SHIPPED / "calibration.toml")
+    start = search.params_from_values(values)
+    rep = calibrate(tmp_path / "o", bounds={"rudder_tau": (0.6, 0.75)}, budget=1, method="powell",
+                    start=start, show_progress=False)
+    png = tmp_path / "o" / "recovery_windows.png"
+    assert png.stat().st_size > 10_000
+    hist = recovery_histories(search.params_from_values(rep["parameters"]))
+    for d in ("stbd", "port"):
+        assert rep["details"][d + ".metrics"]["recovery_quiet_Omega_radps"] == pytest.approx(
+            hist[d]["recovery_quiet_Omega_radps"], rel=1e-9)
+        quiet = hist[d]["recovery_quiet_Omega_radps"]
+        assert (rep["targets"][d + ".recovery_time_s"]["violation"] > 0) == (quiet >= 0.2)
+    with open(tmp_path / "o" / "history.csv", newline="") as fh:
+        row = next(csv.DictReader(fh))  # the search's own evaluation, at the search tolerance
+    for d in ("stbd", "port"):
+        assert float(row[d + ".recovery_quiet_Omega_radps"]) == pytest.approx(
+            hist[d]["recovery_quiet_Omega_radps"], abs=0.05)

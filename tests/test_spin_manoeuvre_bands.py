@@ -133,6 +133,46 @@ def test_manoeuvre_band(flights, direction, name):
     assert lo <= value <= hi, f"{direction} {name} = {value:.4g}, band [{lo}, {hi}]"
 
 
+def _recovered_within(traj, summary, within_s):
+    """Whether |Omega| falls below 0.2 rad/s, held 1 s, within ``within_s`` of the anti-spin rudder
+    (searched here sample by sample, as the test's own recovery time above)."""
+    t, a = traj.t, np.abs(traj.column("Omega"))
+    t_anti = summary["anti_spin_time_s"]
+    for k in np.nonzero((t >= t_anti) & (t - t_anti <= within_s))[0]:
+        if t[k] + 1.0 <= t[-1] and np.all(a[(t >= t[k]) & (t <= t[k] + 1.0)] < 0.2):
+            return True
+    return False
+
+
+def test_quiet_window_rate_counts_both_ends_of_the_hold_window():
+    from spin_ocp.synthetic.targets import quiet_rate
+
+    t = np.round(np.arange(0.0, 10.0001, 0.05), 10)
+    Omega = np.where((t >= 3.0) & (t <= 4.0), -0.1, 0.3)  # quiet for exactly 1 s, from 3 s on
+    assert quiet_rate(t, Omega, 0.0, 3.0, 1.0) == pytest.approx(0.1)
+    assert quiet_rate(t, Omega, 0.0, 2.95, 1.0) == pytest.approx(0.3)  # no quiet window starts by then
+    Omega[t == 4.0] = 0.3  # quiet 0.95 s: no longer held 1 s
+    assert quiet_rate(t, Omega, 0.0, 3.0, 1.0) == pytest.approx(0.3)
+    assert quiet_rate(t, Omega, 9.5, 3.0, 1.0) is None  # no 1-s window fits in the record
+
+
+@pytest.mark.parametrize("direction", ["stbd", "port"])
+def test_quiet_window_rate_meets_the_threshold_exactly_when_the_recovery_time_does(flights, direction):
+    """The calibration scores the recovery band by the quiet-window rate: below 0.2 rad/s exactly
+    when the recovery time is within the limit, for limits on both sides of the measured time."""
+    from spin_ocp.synthetic.targets import quiet_rate
+
+    traj, summary, met, _ = flights[direction]
+    t_anti = summary["anti_spin_time_s"]
+    limits = np.arange(0.5, 12.01, 0.25)
+    answers = [_recovered_within(traj, summary, T) for T in limits]
+    assert any(answers) and not all(answers)  # the limits straddle the recovery
+    for T, recovered in zip(limits, answers):
+        q = quiet_rate(traj.t, traj.column("Omega"), t_anti, T, summary["recovery_hold_s"])
+        assert (q < 0.2) == recovered, (direction, T, q)
+    assert (met["recovery_quiet_Omega_radps"] < 0.2) == (met["recovery_time_s"] <= BANDS["recovery_time_s"][1])
+
+
 @pytest.mark.parametrize("direction, sign", [
     pytest.param(d, s, marks=[pytest.mark.xfail(strict=True, reason=NO_SPIN[d])] if d in NO_SPIN else [], id=d)
     for d, s in (("stbd", 1.0), ("port", -1.0))])

@@ -1,5 +1,6 @@
-"""Figure of a calibration search: ``calibration_history.png``, the objective of every evaluation
-and the best so far (log scale), with the per-target violations of the best set as bars."""
+"""Figures of a calibration search: ``calibration_history.png``, the objective of every evaluation
+and the best so far (log scale), with the per-target violations of the best set as bars; and
+``recovery_windows.png``, |Omega| through the recovery of the start and the best set, both ways."""
 
 from __future__ import annotations
 
@@ -31,5 +32,35 @@ def plot_history(objectives, targets, path, label=""):
         ax2.set_xlabel("violation of the best set (band widths)")
         ax2.set_title(f"{len(targets) - len(names)} of {len(targets)} targets met")
         fig.suptitle("calibration search" + (f" - {label}" if label else ""))
+        fig.tight_layout()
+        return style.save(fig, Path(path))
+
+
+def plot_recovery_windows(histories, path, label=""):
+    """``histories``: {set name: :func:`spin_ocp.synthetic.targets.recovery_histories` result}.
+    One panel per direction: |Omega| from 1 s before the anti-spin rudder to 11 s after it, the
+    recovery threshold and the band's time limit. Writes ``path`` (PNG) and returns it."""
+    colours = ("0.45", style.HIGHLIGHT, "C0", "C2")
+    with style.rc():
+        fig = style.new_figure(11, 4.5)
+        for i, direction in enumerate(("stbd", "port")):
+            ax = fig.add_subplot(1, 2, i + 1)
+            for (name, hist), colour in zip(histories.items(), colours):
+                h = hist[direction]
+                t_anti, q, rec = h["anti_spin_time_s"], h["recovery_quiet_Omega_radps"], h["recovery_time_s"]
+                quiet = "none" if q is None else f"{q:.2f} rad/s"
+                after = "not recovered" if rec is None else f"recovered after {rec:.2f} s"
+                ax.plot(h["t_s"] - t_anti, h["Omega_abs_radps"], color=colour,
+                        label=f"{name}: quiet-window rate {quiet}, {after}")
+            h = next(iter(histories.values()))[direction]
+            ax.axhline(h["recovery_Omega_threshold_radps"], color="k", lw=0.8, ls="--")
+            ax.axvline(h["recovery_limit_s"], color="k", lw=0.8)
+            ax.set_xlim(-1.0, 11.0)
+            ax.set_xlabel("time after the anti-spin rudder (s)")
+            ax.set_ylabel("|Omega| about the flight path (rad/s)")
+            ax.set_title("starboard" if direction == "stbd" else "port (rudder signs swapped)")
+            ax.legend(fontsize=7, loc="upper right")
+        fig.suptitle("recovery: |Omega| below the dashed rate, held 1 s, by the solid line"
+                     + (f" - {label}" if label else ""))
         fig.tight_layout()
         return style.save(fig, Path(path))

@@ -46,7 +46,7 @@ __all__ = ["CalibrationError", "DEFAULT_BOUNDS", "parse_bounds", "check_bands", 
            "CALIBRATION_FILE"]
 
 CALIBRATION_FILE = "calibration.toml"
-OUTPUT_FILES = ("history.csv", "calibration.json", CALIBRATION_FILE, "calibration_history.png")
+OUTPUT_FILES = ("history.csv", "calibration.json", CALIBRATION_FILE, "calibration_history.png", "recovery_windows.png")
 
 #: the declared search space: parameter (edge units: degrees for the model's *_rad fields) ->
 #: (lower, upper), in the order the search sees them. Each is physically motivated (MODEL.md
@@ -243,7 +243,9 @@ class _History:
         row = {"eval": len(self.rows), "objective": result["objective"],
                "rejected": int(bool(result.get("rejected", False))),
                "wall_time_s": result["wall_time_s"], **values,
-               **{k: r["value"] for k, r in result["targets"].items()}}
+               **{k: r["value"] for k, r in result["targets"].items()},
+               **{d + "recovery_quiet_Omega_radps": result.get("details", {}).get(d + "metrics", {}).get(
+                   "recovery_quiet_Omega_radps") for d in ("stbd.", "port.")}}
         first = not self.rows
         self.rows.append(row)
         with open(self.path, "a", newline="") as fh:
@@ -286,7 +288,8 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     """
     from scipy.optimize import differential_evolution, minimize
 
-    from .targets import SEARCH_RTOL, evaluate
+    from ..manoeuvre import RECOVERY_RATE
+    from .targets import QUIET_SCALE, SEARCH_RTOL, evaluate, recovery_histories
 
     if method not in METHODS:
         raise CalibrationError(f"unknown search method {method!r}; choose one of {', '.join(METHODS)}")
@@ -361,10 +364,12 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     search = {"method": described[method], "seed": seed, "budget": budget, "popsize": popsize,
               "evaluations": len(hist.rows), "stopped": stopped,
               "wall_time_s": time.perf_counter() - t0,
-              "objective": "sum of squared band violations (band widths), capped at 10 per target; "
+              "objective": "sum of squared band violations (band widths), capped at 10 per target; the recovery "
+                           f"band's violation is its quiet-window rate above {RECOVERY_RATE:g} rad/s, in {QUIET_SCALE:g} rad/s; "
                            "a set missing a glide or Table-1 band is rejected (10 000 + those violations squared)",
               "rejected_evaluations": sum(r["rejected"] for r in hist.rows),
               "bounds": bounds}
+    first_values = {**base_values, **fixed, **{n: float(v) for n, v in zip(names, x0)}}
     if final_fn is not None:  # the best set once more at full accuracy: the reported values
         best = {**best, "result": final_fn(params_from_values(best["values"]))}
     report = {"objective": best["result"]["objective"], "search_objective": best["objective"],
@@ -372,11 +377,15 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
               "parameters": best["values"], "search": search,
               "targets": best["result"]["targets"], "details": best["result"].get("details", {})}
     write_json(out_dir / "calibration.json", report)
-    from ..plots.calibration import plot_history
+    from ..plots.calibration import plot_history, plot_recovery_windows
 
     plot_history([r["objective"] for r in hist.rows],
                  {n: r["violation"] for n, r in report["targets"].items()},
                  out_dir / "calibration_history.png", "SYNTHETIC wamira_like strip model")
+    if final_fn is not None and not report["rejected"]:  # real flights: the recovery of start and best
+        histories = {name: recovery_histories(params_from_values(v), alpha_deg=alpha_deg)
+                     for name, v in (("start", first_values), ("best", best["values"]))}
+        plot_recovery_windows(histories, out_dir / "recovery_windows.png", "SYNTHETIC wamira_like strip model")
     write_calibration_toml(out_dir / CALIBRATION_FILE, best["values"],
                            {k: v for k, v in search.items() if k not in ("wall_time_s", "stopped")},
                            alpha_deg=alpha_deg)

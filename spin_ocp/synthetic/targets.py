@@ -12,7 +12,10 @@ Definitions (times from the trajectory, SI inside, degrees/knots/feet in the key
 * entry window: from the pro-spin rudder (the stall) to the first alpha > 40 deg;
 * developed spin: means over the last ``SPIN_WINDOW_S`` before the anti-spin rudder; s per turn is
   the window length over the heading turns made in it;
-* recovery: the manoeuvre summary's recovery time (|Omega| < 0.2 rad/s, held 1 s);
+* recovery: the manoeuvre summary's recovery time (|Omega| < 0.2 rad/s, held 1 s). Its band is
+  scored by the quiet-window rate (:func:`quiet_rate`), which is below 0.2 rad/s exactly when the
+  time meets its band, but moves continuously with the parameters where the time jumps by whole
+  Dutch-roll half-cycles;
 * dive: the peak speed's time and value; the largest gamma after ``NO_ZOOM_AFTER_S``; |gamma| at
   the end (70 s);
 * end: heading change (wrapped to +-180 deg, sign of the spin direction: positive starboard) and
@@ -66,6 +69,7 @@ GLIDE_LATERAL_BANDS = {"da_deg": (-4.0, 0.0), "dr_deg": (0.0, 4.0)}
 SCALES = {"da_deg": 2.0, "dr_deg": 2.0, "entry_max_speed_kt": 10.0, "entry_time_to_alpha40_s": 4.0, "recovery_time_s": 1.0,
           "peak_speed_after_anti_spin_s": 5.0, "max_gamma_after_50s_deg": 10.0,
           "abs_final_gamma_deg": 10.0, "stable": 1.0}
+QUIET_SCALE = 0.1  #: rad/s: scale of the recovery band's violation, measured by the quiet-window rate
 FAIL = 10.0  #: violation (in band widths) of a target that could not be computed (no spin, no mode);
 #: also the cap of any one violation
 
@@ -77,6 +81,28 @@ def band_violation(name, value, band):
         return FAIL
     width = SCALES.get(name, hi - lo if np.isfinite(hi - lo) and hi > lo else 1.0)
     return float(min(FAIL, max(0.0, lo - value, value - hi) / width))
+
+
+def quiet_rate(t, Omega, t_from, within_s, hold_s):
+    """The least, over the windows ``[t0, t0 + hold_s]`` that start at a sample ``t0`` with
+    ``0 <= t0 - t_from <= within_s`` and end inside the record, of the largest ``|Omega|`` in the
+    window (rad/s); None if no window fits.
+
+    The spin counts as recovered within ``within_s`` of ``t_from`` (|Omega| below a rate, held
+    ``hold_s``) exactly when this is below that rate."""
+    t, a = np.asarray(t), np.abs(np.asarray(Omega))
+    starts = np.nonzero((t >= t_from) & (t - t_from <= within_s) & (t + hold_s <= t[-1]))[0]
+    if starts.size == 0:
+        return None
+    return float(min(a[(t >= t[k]) & (t <= t[k] + hold_s)].max() for k in starts))
+
+
+def recovery_violation(quiet, rate):
+    """Violation of the recovery band from the quiet-window rate ``quiet`` (rad/s), in QUIET_SCALE:
+    0 exactly when ``quiet`` is below ``rate`` (the band met)."""
+    if quiet is None or not np.isfinite(quiet):
+        return FAIL
+    return 0.0 if quiet < rate else float(min(FAIL, max(quiet - rate, 1e-12) / QUIET_SCALE))
 
 
 def port_problem(problem_dict):
@@ -121,6 +147,10 @@ def manoeuvre_metrics(traj, summary, sign=1.0):
     out["spin_omega_star"] = float(sign * om[win].mean())
     out["spin_period_s"] = float(SPIN_WINDOW_S / turns) if turns > 0.5 else None
     out["recovery_time_s"] = summary["recovery_time_s"]
+    out["recovery_quiet_Omega_radps"] = quiet_rate(t, traj.column("Omega"), t_anti,
+                                                   MANOEUVRE_BANDS["recovery_time_s"][1],
+                                                   summary["recovery_hold_s"])
+    out["recovery_Omega_threshold_radps"] = float(summary["recovery_Omega_threshold_radps"])
     k = int(np.argmax(V))
     out["peak_speed_kt"] = float(V[k] / KT)
     out["peak_speed_time_s"] = float(t[k])
@@ -140,8 +170,12 @@ def _score(values, bands, prefix):
     rows = {}
     for name, band in bands.items():
         v = values.get(name)
-        rows[prefix + name] = {"value": v, "lo": band[0], "hi": band[1],
-                               "violation": band_violation(name, v, band)}
+        if name == "recovery_time_s" and "recovery_quiet_Omega_radps" in values:
+            violation = recovery_violation(values["recovery_quiet_Omega_radps"],
+                                           values["recovery_Omega_threshold_radps"])
+        else:
+            violation = band_violation(name, v, band)
+        rows[prefix + name] = {"value": v, "lo": band[0], "hi": band[1], "violation": violation}
     return rows
 
 
@@ -211,6 +245,24 @@ def fly(aircraft, port=False, problem_file=MANOEUVRE_FILE, rtol=None, max_num_st
     problem = parse_manoeuvre(cfg, str(problem_file))
     traj, summary = run_manoeuvre(problem, aircraft=aircraft, max_num_steps=max_num_steps)
     return traj, summary, manoeuvre_metrics(traj, summary, sign=-1.0 if port else 1.0)
+
+
+def recovery_histories(params, alpha_deg=None):
+    """|Omega| (rate about the flight path, rad/s) through the recovery of ``params``' manoeuvre,
+    flown both ways at the problem file's tolerance: ``{"stbd"|"port": {"t_s", "Omega_abs_radps",
+    "anti_spin_time_s", "recovery_time_s", "recovery_quiet_Omega_radps", "recovery_limit_s",
+    "recovery_Omega_threshold_radps"}}``."""
+    ac = table_aircraft(params, alpha_deg=alpha_deg)
+    out = {}
+    for direction, port in (("stbd", False), ("port", True)):
+        traj, summary, met = fly(ac, port=port)
+        out[direction] = {"t_s": traj.t, "Omega_abs_radps": np.abs(traj.column("Omega")),
+                          "anti_spin_time_s": met["anti_spin_time_s"],
+                          "recovery_time_s": met["recovery_time_s"],
+                          "recovery_quiet_Omega_radps": met["recovery_quiet_Omega_radps"],
+                          "recovery_limit_s": MANOEUVRE_BANDS["recovery_time_s"][1],
+                          "recovery_Omega_threshold_radps": met["recovery_Omega_threshold_radps"]}
+    return out
 
 
 SEARCH_RTOL = 1e-6  #: integration tolerance during the search (the problem file's 1e-8 for the result)
