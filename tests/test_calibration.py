@@ -309,7 +309,7 @@ def test_inertias_reach_the_flight_model_and_an_unphysical_set_is_rejected_unflo
 
 
 def test_recorded_candidate_sets_are_valid_calibrations():
-    """Every candidate set kept beside the shipped tables (MODEL.md sections 10-14) can start a search:
+    """Every candidate set kept beside the shipped tables (MODEL.md sections 10-17) can start a search:
     known parameters, finite values, a valid tunnel grid, moments of inertia a rigid body can have."""
     files = sorted(SHIPPED.glob("calibration_candidate*.toml"))
     assert files
