@@ -133,17 +133,6 @@ def test_manoeuvre_band(flights, direction, name):
     assert lo <= value <= hi, f"{direction} {name} = {value:.4g}, band [{lo}, {hi}]"
 
 
-def _recovered_within(traj, summary, within_s):
-    """Whether |Omega| falls below 0.2 rad/s, held 1 s, within ``within_s`` of the anti-spin rudder
-    (searched here sample by sample, as the test's own recovery time above)."""
-    t, a = traj.t, np.abs(traj.column("Omega"))
-    t_anti = summary["anti_spin_time_s"]
-    for k in np.nonzero((t >= t_anti) & (t - t_anti <= within_s))[0]:
-        if t[k] + 1.0 <= t[-1] and np.all(a[(t >= t[k]) & (t <= t[k] + 1.0)] < 0.2):
-            return True
-    return False
-
-
 def test_quiet_window_rate_counts_both_ends_of_the_hold_window():
     from spin_ocp.synthetic.targets import quiet_rate
 
@@ -162,10 +151,11 @@ def test_quiet_window_rate_meets_the_threshold_exactly_when_the_recovery_time_do
     when the recovery time is within the limit, for limits on both sides of the measured time."""
     from spin_ocp.synthetic.targets import quiet_rate
 
-    traj, summary, met, _ = flights[direction]
+    traj, summary, met, mine = flights[direction]
     t_anti = summary["anti_spin_time_s"]
     limits = np.arange(0.5, 12.01, 0.25)
-    answers = [_recovered_within(traj, summary, T) for T in limits]
+    # recovered within T exactly when this file's own recovery time (the first quiet start) is at most T
+    answers = [bool(mine["recovery_time_s"] <= T) for T in limits]
     assert any(answers) and not all(answers)  # the limits straddle the recovery
     for T, recovered in zip(limits, answers):
         q = quiet_rate(traj.t, traj.column("Omega"), t_anti, T, summary["recovery_hold_s"])
