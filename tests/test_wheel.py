@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SOURCES = ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "spin_ocp", "tables", "problems")
+SOURCES = ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "LICENSE", "spin_ocp", "tables", "problems")
 
 
 def _run(cmd, cwd):
@@ -68,6 +68,18 @@ def test_wheel_carries_the_aircraft(installed):
     assert packaged == shipped
     problems = sorted(p.name for p in (REPO / "problems").glob("*.toml"))
     assert problems and sorted(n.rsplit("/", 1)[1] for n in names if n.startswith("spin_ocp/problems/")) == problems
+
+
+@pytest.mark.slow
+def test_wheel_declares_its_licence_and_carries_its_text(installed):
+    import zipfile
+
+    zf = zipfile.ZipFile(installed["wheel"])
+    meta = next(n for n in zf.namelist() if n.endswith(".dist-info/METADATA"))
+    headers = zf.read(meta).decode().split("\n\n", 1)[0].splitlines()
+    assert "License-Expression: BSD-3-Clause" in headers
+    text = next(n for n in zf.namelist() if n.endswith(".dist-info/licenses/LICENSE"))
+    assert zf.read(text) == (REPO / "LICENSE").read_bytes()
 
 
 @pytest.mark.slow
