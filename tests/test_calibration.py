@@ -81,12 +81,48 @@ def test_nan_target_is_refused():
     assert band_violation("x", math.nan, (0.0, 1.0)) > 0  # a missing value is a miss, never a pass
 
 
+def test_margin_tightens_the_scored_bands_but_not_the_count_of_bands_met():
+    from spin_ocp.synthetic.targets import QUIET_SCALE, _score, band_scale, tightened
+
+    bands = {"heading_change_deg": (15.0, 75.0), "entry_max_speed_kt": (-math.inf, 95.0),
+             "stable": (1.0, 1.0), "recovery_time_s": (-math.inf, 4.0)}
+    assert tightened("heading_change_deg", bands["heading_change_deg"], 0.1) == pytest.approx((21.0, 69.0))
+    assert tightened("entry_max_speed_kt", bands["entry_max_speed_kt"], 0.1) == (-math.inf, 95.0 - 0.1 * 10.0)
+    assert tightened("stable", bands["stable"], 0.1) == (1.0, 1.0)  # a one-value band cannot shrink
+    assert tightened("heading_change_deg", bands["heading_change_deg"], 0.0) == (15.0, 75.0)
+    # just inside every band: met, yet scored by the search while within the margin of an edge
+    values = {"heading_change_deg": 16.0, "entry_max_speed_kt": 94.5, "stable": 1.0,
+              "recovery_time_s": 3.9, "recovery_quiet_Omega_radps": 0.195, "recovery_Omega_threshold_radps": 0.2}
+    rows = _score(values, bands, "x.", margin=0.1)
+    assert all(r["violation"] == 0.0 for r in rows.values())
+    assert rows["x.heading_change_deg"]["search_violation"] == pytest.approx(5.0 / band_scale(
+        "heading_change_deg", bands["heading_change_deg"]))
+    assert rows["x.entry_max_speed_kt"]["search_violation"] == pytest.approx(0.5 / 10.0)
+    assert rows["x.stable"]["search_violation"] == 0.0
+    assert rows["x.recovery_time_s"]["search_violation"] == pytest.approx((0.195 - 0.19) / QUIET_SCALE)
+    # deep inside: nothing to score; without a margin the two violations are the same
+    deep = dict(values, heading_change_deg=45.0, entry_max_speed_kt=80.0, recovery_quiet_Omega_radps=0.1)
+    assert all(r["search_violation"] == 0.0 for r in _score(deep, bands, "x.", margin=0.1).values())
+    assert all(r["search_violation"] == r["violation"] for r in _score(values, bands, "x.").values())
+
+
+@pytest.mark.parametrize("margin", [-0.1, 0.5, math.nan, True, "0.1"])
+def test_a_bad_margin_is_refused_before_any_evaluation(tmp_path, margin):
+    calls = []
+    with pytest.raises(CalibrationError, match="margin"):
+        calibrate(tmp_path / "o", bounds=SMALL, budget=3, evaluate_fn=_fake_evaluate(calls),
+                  show_progress=False, margin=margin)
+    assert calls == [] and not (tmp_path / "o").exists()
+
+
 def test_cli_refuses_with_exit_2(tmp_path, capsys):
     assert main(["tables", "calibrate", "wamira_like", "--param", "bogus=0:1", "--out", str(tmp_path)]) == 2
     assert "bogus" in capsys.readouterr().err
     assert main(["tables", "calibrate", "wamira_like", "--param", "rudder_tau=0.7:0.5",
                  "--out", str(tmp_path)]) == 2
     assert "inverted" in capsys.readouterr().err
+    assert main(["tables", "calibrate", "wamira_like", "--margin", "0.7", "--out", str(tmp_path / "m")]) == 2
+    assert "margin" in capsys.readouterr().err and not (tmp_path / "m").exists()
 
 
 def test_search_records_every_evaluation_and_is_reproducible(tmp_path):

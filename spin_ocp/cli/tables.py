@@ -34,6 +34,10 @@ def add_parser(subparsers):
                         "Izz_kgm2 in kg m^2); the search starts from the aircraft's calibration.toml")
     c.add_argument("--start", metavar="FILE", help="calibration.toml whose [parameters] start the search "
                    "(default: the aircraft's own calibration.toml)")
+    c.add_argument("--margin", type=float, default=0.0, metavar="FRAC",
+                   help="score the bands tightened by this fraction of their widths (default 0), so the "
+                        "search ends inside the bands rather than on their edges; bands met are counted "
+                        "against the bands themselves")
     c.add_argument("--tunnel-grid", choices=("fine", "report"), default="fine",
                    help="alpha grid of the synthetic tunnel: 'fine' (5 deg to 50 deg, 10 deg above; default) "
                         "or 'report' (the report's 10 deg test matrix)")
@@ -79,7 +83,7 @@ def cmd_calibrate(args):
     start = params_from_values(read_calibration(args.start)[0]) if args.start else parameters_for(folder)
     rep = calibrate(args.out, bounds=bounds, budget=args.budget, seed=args.seed, popsize=args.popsize,
                     aircraft_folder=folder, write=args.write, show_progress=not args.no_progress,
-                    force=args.force, start=start, method=args.method,
+                    force=args.force, start=start, method=args.method, margin=args.margin,
                     alpha_deg=FINE_ALPHA_DEG if args.tunnel_grid == "fine" else REPORT_ALPHA_DEG)
     worst = sorted(rep["targets"].items(), key=lambda kv: -kv[1]["violation"])
     print(f"best objective {rep['objective']:.4g} after {rep['search']['evaluations']} evaluations"

@@ -269,13 +269,15 @@ POWELL_STEP = 0.05  #: Powell's first step along each parameter, fraction of its
 
 def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_folder=None, write=False,
               evaluate_fn=None, show_progress=True, fixed=None, force=False, start=None, final_fn="default",
-              alpha_deg=None, method="de"):
+              alpha_deg=None, method="de", margin=0.0):
     """Search ``bounds`` ({edge name: (lo, hi)}) for at most ``budget`` evaluations.
 
     ``method``: ``"de"`` (scipy's differential evolution, global, seeded) or ``"powell"`` (scipy's
     bounded Powell, local, deterministic, from ``start`` with first steps of ``POWELL_STEP`` of
     each bound range: it refines a feasible set where the feasible region is too narrow for a
-    population to find).
+    population to find). ``margin`` (0 <= margin < 0.5): the objective scores the bands tightened by
+    this fraction of their widths (``targets.evaluate``), so the search keeps going into the bands
+    once it meets them; which bands are met is always counted against the bands themselves.
 
     Writes ``history.csv`` (one row per evaluation), ``calibration.json`` (best values, objective,
     every target's value and band) and ``calibration.toml`` (the best set) into ``out_dir``
@@ -293,6 +295,10 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
 
     if method not in METHODS:
         raise CalibrationError(f"unknown search method {method!r}; choose one of {', '.join(METHODS)}")
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0.0 <= margin < 0.5:
+        raise CalibrationError(f"margin must be a fraction of a band's width in [0, 0.5), got {margin!r}: "
+                               "0 scores the bands as they are, 0.1 keeps a tenth of each width clear")
+    margin = float(margin)
     bounds = parse_bounds(DEFAULT_BOUNDS if bounds is None else bounds)
     fixed = dict(fixed or {})
     for n in fixed:
@@ -311,10 +317,10 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
 
     alpha_deg = check_alpha_grid(FINE_ALPHA_DEG if alpha_deg is None else alpha_deg)
     if final_fn == "default":
-        final_fn = (lambda params: evaluate(params, alpha_deg=alpha_deg)) if evaluate_fn is None else None
+        final_fn = (lambda params: evaluate(params, alpha_deg=alpha_deg, margin=margin)) if evaluate_fn is None else None
     if evaluate_fn is None:
         def evaluate_fn(params):
-            return evaluate(params, rtol=SEARCH_RTOL, early_stop=True, alpha_deg=alpha_deg)
+            return evaluate(params, rtol=SEARCH_RTOL, early_stop=True, alpha_deg=alpha_deg, margin=margin)
     names = list(bounds)
     hist = _History(names, out_dir / "history.csv")
     bar = _progress(budget, "calibrate") if show_progress else None
@@ -364,7 +370,9 @@ def calibrate(out_dir, bounds=None, budget=400, seed=1, popsize=2, aircraft_fold
     search = {"method": described[method], "seed": seed, "budget": budget, "popsize": popsize,
               "evaluations": len(hist.rows), "stopped": stopped,
               "wall_time_s": time.perf_counter() - t0,
-              "objective": "sum of squared band violations (band widths), capped at 10 per target; the recovery "
+              "margin": margin,
+              "objective": "sum of squared band violations (band widths), capped at 10 per target"
+                           + (f", of the bands tightened by {margin:g} of their widths" if margin else "") + "; the recovery "
                            f"band's violation is its quiet-window rate above {RECOVERY_RATE:g} rad/s, in {QUIET_SCALE:g} rad/s; "
                            "a set missing a glide or Table-1 band is rejected (10 000 + those violations squared)",
               "rejected_evaluations": sum(r["rejected"] for r in hist.rows),

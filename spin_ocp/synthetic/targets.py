@@ -74,13 +74,30 @@ FAIL = 10.0  #: violation (in band widths) of a target that could not be compute
 #: also the cap of any one violation
 
 
-def band_violation(name, value, band):
-    """Violation of ``value`` outside ``band`` in units of the band's width (or ``SCALES``)."""
+def band_scale(name, band):
+    """The unit of a band's violations: its width, or ``SCALES`` where it is one-sided or narrow."""
+    lo, hi = band
+    return SCALES.get(name, hi - lo if np.isfinite(hi - lo) and hi > lo else 1.0)
+
+
+def band_violation(name, value, band, scale=None):
+    """Violation of ``value`` outside ``band`` in units of ``scale`` (default: the band's
+    :func:`band_scale`)."""
     lo, hi = band
     if value is None or not np.isfinite(value):
         return FAIL
-    width = SCALES.get(name, hi - lo if np.isfinite(hi - lo) and hi > lo else 1.0)
-    return float(min(FAIL, max(0.0, lo - value, value - hi) / width))
+    scale = band_scale(name, band) if scale is None else scale
+    return float(min(FAIL, max(0.0, lo - value, value - hi) / scale))
+
+
+def tightened(name, band, margin):
+    """``band`` with each finite end moved inwards by ``margin`` of its :func:`band_scale` (a band
+    that is one value, such as the mode's stability, stays as it is)."""
+    lo, hi = band
+    if margin == 0.0 or lo == hi:
+        return band
+    d = margin * band_scale(name, band)
+    return (lo + d if np.isfinite(lo) else lo, hi - d if np.isfinite(hi) else hi)
 
 
 def quiet_rate(t, Omega, t_from, within_s, hold_s):
@@ -166,16 +183,22 @@ def manoeuvre_metrics(traj, summary, sign=1.0):
     return out
 
 
-def _score(values, bands, prefix):
+def _score(values, bands, prefix, margin=0.0):
+    """``{prefix + name: {value, lo, hi, violation, search_violation}}``: ``violation`` against the
+    band itself, ``search_violation`` against the band tightened by ``margin`` (what the search's
+    objective sums)."""
     rows = {}
     for name, band in bands.items():
         v = values.get(name)
         if name == "recovery_time_s" and "recovery_quiet_Omega_radps" in values:
-            violation = recovery_violation(values["recovery_quiet_Omega_radps"],
-                                           values["recovery_Omega_threshold_radps"])
+            rate = values["recovery_Omega_threshold_radps"]
+            violation = recovery_violation(values["recovery_quiet_Omega_radps"], rate)
+            searched = recovery_violation(values["recovery_quiet_Omega_radps"], rate - margin * QUIET_SCALE)
         else:
             violation = band_violation(name, v, band)
-        rows[prefix + name] = {"value": v, "lo": band[0], "hi": band[1], "violation": violation}
+            searched = band_violation(name, v, tightened(name, band, margin), band_scale(name, band))
+        rows[prefix + name] = {"value": v, "lo": band[0], "hi": band[1], "violation": violation,
+                               "search_violation": searched}
     return rows
 
 
@@ -280,7 +303,7 @@ REJECTED = 10000.0
 
 
 def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=None, early_stop=False,
-             alpha_deg=None, hard=True):
+             alpha_deg=None, hard=True, margin=0.0):
     """Every target for the strip-model parameter set ``params``.
 
     Returns ``{"objective": float, "targets": {name: {value, lo, hi, violation}}, "rejected": bool,
@@ -288,7 +311,10 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=No
     glide trim, Table-1 modes, then the manoeuvre starboard and port. With ``hard`` a set missing a
     :data:`HARD_TARGETS` band is rejected there (objective :data:`REJECTED` + the hard violations
     squared; the manoeuvre targets count as failed). Otherwise the objective is the sum of squared
-    violations (band widths). ``rtol`` overrides the manoeuvre's integration tolerance; with
+    violations (band widths) of the bands tightened by ``margin`` (:func:`tightened`; the recovery
+    rate's threshold lowered by ``margin`` x ``QUIET_SCALE``), so a search with ``margin`` > 0 prefers
+    sets inside the bands to sets on their edges; each target's ``violation`` is against the band
+    itself. ``rtol`` overrides the manoeuvre's integration tolerance; with
     ``early_stop`` a starboard manoeuvre that never reaches alpha 40 deg skips the port flight.
     Moments of inertia in ``params`` that no rigid body has (:meth:`StripParameters.inertia_problem`)
     are rejected before anything is built, whatever ``hard`` (a given ``aircraft`` keeps its own).
@@ -314,13 +340,13 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=No
     except SpinOcpError as exc:
         g = {}
         details["glide.error"] = str(exc)
-    targets.update(_score(g, GLIDE_BANDS, "glide."))
-    targets.update(_score(g, GLIDE_LATERAL_BANDS, "glide."))
+    targets.update(_score(g, GLIDE_BANDS, "glide.", margin))
+    targets.update(_score(g, GLIDE_LATERAL_BANDS, "glide.", margin))
     details["glide"] = g
     rejected = hard and any(targets[k]["violation"] > 0 for k in HARD_TARGETS if k in targets)
     if with_modes and not rejected:
         t1 = table1_values(model)
-        targets.update(_score(t1, TABLE1_BANDS, "table1."))
+        targets.update(_score(t1, TABLE1_BANDS, "table1.", margin))
         details["table1"] = t1
         rejected = hard and any(targets[k]["violation"] > 0 for k in HARD_TARGETS)
     elif with_modes:
@@ -334,12 +360,12 @@ def evaluate(params, base="wamira_like", aircraft=None, with_modes=True, rtol=No
                                       max_num_steps=SEARCH_MAX_STEPS if early_stop else 200000)
             except (SpinOcpError, RuntimeError) as exc:
                 details[prefix + "error"] = str(exc)
-        targets.update(_score(met, MANOEUVRE_BANDS, prefix))
+        targets.update(_score(met, MANOEUVRE_BANDS, prefix, margin))
         details[prefix + "metrics"] = met
         hopeless = hopeless or (early_stop and met.get("entry_time_to_alpha40_s") is None)
     if rejected:
         obj = REJECTED + float(sum(targets[k]["violation"] ** 2 for k in HARD_TARGETS if k in targets))
     else:
-        obj = float(sum(r["violation"] ** 2 for r in targets.values()))
+        obj = float(sum(r["search_violation"] ** 2 for r in targets.values()))
     return {"objective": obj, "targets": targets, "details": details, "rejected": bool(rejected),
             "wall_time_s": time.perf_counter() - t0}
