@@ -181,3 +181,16 @@ def test_label_from_simulate_style_fields():
     assert style.provenance(Other()) == "Wamira-like trainer - SYNTHETIC data"
     assert style.provenance(Other(), label="given") == "given"
     assert "SYNTHETIC" in style.provenance(fake_trajectory(dt=1.0))
+
+
+def test_calibration_history_draws_a_search_that_meets_every_band(tmp_path):
+    """A set that meets every band scores exactly 0: the history's axis must still draw it (a pure
+    log axis has no place for 0 and warns, which this suite turns into an error)."""
+    from spin_ocp.plots.calibration import plot_history
+
+    png = plot_history([40.0, 0.3, 2e-5, 0.0, 0.0], {"a": 0.0, "b": 0.0}, tmp_path / "h.png", "test")
+    assert png.stat().st_size > 10_000
+    png = plot_history([0.0], {"a": 0.0}, tmp_path / "h1.png")  # one evaluation, already feasible
+    assert png.stat().st_size > 10_000
+    png = plot_history([40.0, 0.3], {"a": 0.1, "b": 0.0}, tmp_path / "h2.png")
+    assert png.stat().st_size > 10_000

@@ -1,5 +1,5 @@
 """Figures of a calibration search: ``calibration_history.png``, the objective of every evaluation
-and the best so far (log scale), with the per-target violations of the best set as bars; and
+and the best so far (log scale, linear near 0), with the per-target violations of the best set as bars; and
 ``recovery_windows.png``, |Omega| through the recovery of the start and the best set, both ways."""
 
 from __future__ import annotations
@@ -11,6 +11,9 @@ import numpy as np
 from . import style
 
 
+OBJECTIVE_LINTHRESH = 1e-4  #: the history's objective axis is logarithmic above this, linear below
+
+
 def plot_history(objectives, targets, path, label=""):
     """``objectives``: per-evaluation objective values in order; ``targets``: {name: violation} of
     the best set. Writes ``path`` (PNG) and returns it."""
@@ -19,10 +22,13 @@ def plot_history(objectives, targets, path, label=""):
         fig = style.new_figure(11, 4.5)
         ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
         k = np.arange(obj.size)
-        ax1.semilogy(k, obj, ".", color="0.6", label="evaluation")
-        ax1.semilogy(k, np.minimum.accumulate(obj), "-", color=style.HIGHLIGHT, label="best so far")
+        ax1.plot(k, obj, ".", color="0.6", label="evaluation")
+        ax1.plot(k, np.minimum.accumulate(obj), "-", color=style.HIGHLIGHT, label="best so far")
+        # logarithmic, but linear below LINTHRESH: a set that meets every band scores exactly 0
+        ax1.set_yscale("symlog", linthresh=OBJECTIVE_LINTHRESH)
+        ax1.set_ylim(bottom=0.0)
         ax1.set_xlabel("evaluation")
-        ax1.set_ylabel("objective (sum of squared band violations)")
+        ax1.set_ylabel(f"objective (sum of squared band violations; linear below {OBJECTIVE_LINTHRESH:g})")
         ax1.legend()
         names = [n for n, v in targets.items() if v > 0]
         vals = [targets[n] for n in names]
@@ -31,6 +37,8 @@ def plot_history(objectives, targets, path, label=""):
         ax2.invert_yaxis()
         ax2.set_xlabel("violation of the best set (band widths)")
         ax2.set_title(f"{len(targets) - len(names)} of {len(targets)} targets met")
+        if not names:
+            ax2.text(0.5, 0.5, "every target met", transform=ax2.transAxes, ha="center", va="center")
         fig.suptitle("calibration search" + (f" - {label}" if label else ""))
         fig.tight_layout()
         return style.save(fig, Path(path))
