@@ -34,7 +34,7 @@ import spin_ocp
 from spin_ocp.dynamics import CONTROL_NAMES, OUTPUT_NAMES, STATE_NAMES
 from spin_ocp.fmu import FmuError, build_fmu
 from spin_ocp.fmu.build import fmi_platform
-from spin_ocp.fmu.check import held_schedule
+from spin_ocp.fmu.check import held_schedule, recovery_schedule
 from spin_ocp.simulate import ControlSchedule, simulate
 from spin_ocp.units import DEG, FT
 
@@ -94,10 +94,10 @@ def assert_agrees(res, ref):
 
 
 def staircase(aircraft, u, t_anti=1.0):
-    """The report's anti-spin rudder (dr -25 -> +25 deg at the rate limit from t_anti), sampled
-    every DT and held: (ControlSchedule without rate limits, FMPy input signal)."""
-    ramp = ControlSchedule.from_events(aircraft, u, [(t_anti, {"dr": 25 * DEG})])
-    return held_schedule(aircraft, ramp, T_FINAL, DT)
+    """The report's anti-spin rudder (dr -25 -> +25 deg at the rate limit from t_anti), rudder and
+    elevator centred 3.5 s later (``check.recovery_schedule``), sampled every DT and held:
+    (ControlSchedule without rate limits, FMPy input signal)."""
+    return held_schedule(aircraft, recovery_schedule(aircraft, u, t_anti), T_FINAL, DT)
 
 
 # ------------------------------------------------------------------------------------ structure

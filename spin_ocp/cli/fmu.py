@@ -23,8 +23,8 @@ def add_parser(subparsers):
     p.add_argument("--no-directional-derivatives", dest="directional", action="store_false",
                    help="leave out the generated C of the exact directional derivatives (4x smaller, builds ~4x faster)")
     p.add_argument("--check", action="store_true",
-                   help="fly the FMU with FMPy (steady spin, anti-spin rudder) and compare with SpinModel: "
-                        "fmu_check.json, fmu_vs_spinmodel.png")
+                   help="fly the FMU with FMPy (steady spin; anti-spin rudder, controls centred 3.5 s later) and "
+                        "compare with SpinModel: fmu_check.json, fmu_vs_spinmodel.png")
     p.add_argument("--de", type=float, default=-25.0, help="--check: elevator of the spin, deg (default -25)")
     p.add_argument("--dr", type=float, default=-25.0, help="--check: rudder of the spin, deg (default -25)")
     p.add_argument("--da", type=float, default=0.0, help="--check: aileron of the spin, deg (default 0)")
@@ -83,7 +83,8 @@ def _check(args, aircraft, path, out, spin):
                "cases": {case: {k: c.errors() for k, c in runs.items()} for case, runs in res.items()}}
     write_json(out / CHECK_JSON, summary)
     plot_comparison(list(res["anti_spin_rudder"].values()), out / CHECK_PNG,
-                    label=f"{aircraft.label}\nanti-spin rudder at t = 1 s from the spin at {args.altitude_ft:g} ft",
+                    label=f"{aircraft.label}\nanti-spin rudder at t = 1 s from the spin at {args.altitude_ft:g} ft, "
+                          "rudder and elevator centred at 4.5 s",
                     t_mark=1.0, fmi_version=args.fmi)
     for case, runs in summary["cases"].items():
         for k, e in runs.items():

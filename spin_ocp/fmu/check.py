@@ -138,14 +138,27 @@ def spin_start(model, u, altitude_m):
     return max(modes, key=lambda m: m.alpha).x, u
 
 
+#: s: the recovery case centres rudder and elevator this long after the anti-spin rudder (the report
+#: returns the controls to trim 3.5 s after it; held full rudder and full up elevator would, once the
+#: spin stops, yaw the aircraft into a tumble where the two integrations' last bits grow without bound)
+CENTRE_AFTER_S = 3.5
+
+
+def recovery_schedule(aircraft, u, t_anti=1.0):
+    """From the spin at ``u``: anti-spin rudder (dr to -dr at its rate limit) at ``t_anti``, then
+    rudder and elevator centred :data:`CENTRE_AFTER_S` later."""
+    return ControlSchedule.from_events(aircraft, u, [(t_anti, {"dr": -u[1]}),
+                                                     (t_anti + CENTRE_AFTER_S, {"dr": 0.0, "de": 0.0})])
+
+
 def check_fmu(fmu_path, aircraft, u, altitude_m, kinds=("cs", "me"), t_final=10.0, dt=1 / 60, t_anti=1.0):
-    """Fly the spin at ``u`` held for ``t_final`` and with anti-spin rudder (dr to -dr at its rate
-    limit from ``t_anti``) through the FMU, each ``kind``; returns {case: {kind: Comparison}}."""
+    """Fly the spin at ``u`` held for ``t_final`` and the recovery of :func:`recovery_schedule`
+    through the FMU, each ``kind``; returns {case: {kind: Comparison}}."""
     from ..dynamics import SpinModel
 
     model = SpinModel(aircraft)
     x0, u = spin_start(model, u, altitude_m)
     cases = {"spin": ControlSchedule.build(aircraft, [0.0], [u]),
-             "anti_spin_rudder": ControlSchedule.from_events(aircraft, u, [(t_anti, {"dr": -u[1]})])}
+             "anti_spin_rudder": recovery_schedule(aircraft, u, t_anti)}
     return {case: {k: compare(fmu_path, model, x0, sched, k, t_final, dt) for k in kinds}
             for case, sched in cases.items()}
