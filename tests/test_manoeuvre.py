@@ -56,12 +56,15 @@ def test_manoeuvre_physics(run):
     assert s["altitude_lost_m"] > 1000.0
     assert s["min_gamma_deg"] < -45.0
     # pulled out of the dive: after the anti-spin rudder the near-vertical flight path comes back
-    # to within 15 deg of level (the report: "rounds out to almost level flight")
+    # to within 20 deg of level (the requirement's |gamma| <= 20 deg at 70 s; the report: "rounds out
+    # to almost level flight"), and over the last 10 s it is still rising towards level
     out = run[0]
     header = (out / "time_history.csv").read_text().splitlines()[0].split(",")
     data = np.loadtxt(out / "time_history.csv", delimiter=",", skiprows=1)
-    after = data[:, header.index("t_s")] > s["anti_spin_time_s"]
-    assert data[after, header.index("gamma_deg")].max() > -15.0
+    t, gamma = data[:, header.index("t_s")], data[:, header.index("gamma_deg")]
+    assert gamma[t > s["anti_spin_time_s"]].max() > -20.0
+    late = t >= t[-1] - 10.0
+    assert np.all(np.diff(gamma[late]) > 0.0) or gamma[-1] > -5.0
     assert data[:, header.index("altitude_m")].min() > 0.0  # above ground throughout
     assert 120.0 < s["peak_speed_kt"] < 280.0
     # the entry window starts at the first timed event (full up elevator at 5 s in the file)

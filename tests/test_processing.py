@@ -159,10 +159,11 @@ def synthetic(tmp_path_factory):
     return out
 
 
-# Measured with the shipped strip-model parameters (v5: asym_Cl = -0.0018, asym_Cn = -0.0010, wing
-# rigging asymmetry 0.91 deg), base (da = 0) vs full_grid, max |error| over (de, dr, alpha, Omega*):
-#     beta <= 0:  Cx 1.4e-2, Cy 1.2e-2, Cz 5.8e-2, Cl 2.1e-2, Cm 1.2e-2, Cn 5.4e-3
-#     beta = +10: Cx 2.2e-2, Cy 2.7e-2, Cz 9.1e-2, Cl 4.1e-2, Cm 1.8e-2, Cn 7.0e-3
+# Measured with the shipped strip-model parameters (v6: asym_Cl = -0.0025, asym_Cn = -0.0018, wing
+# rigging asymmetry 1.0 deg), base (da = 0) vs full_grid, max |error| over (de, dr, alpha, Omega*):
+#     beta <= 0:  Cx 1.4e-2, Cy 1.3e-2, Cz 6.2e-2, Cl 2.3e-2, Cm 1.3e-2, Cn 5.5e-3
+#     beta = +10: Cx 2.3e-2, Cy 3.0e-2, Cz 1.0e-1, Cl 4.6e-2, Cm 2.0e-2, Cn 8.6e-3
+# (v5, asym_Cl -0.0018, asym_Cn -0.0010, rigging 0.91 deg: Cz 5.8e-2 / 9.1e-2, Cl 2.1e-2 / 4.1e-2)
 # and only in the two reconstructed configurations (23, -25), (-25, 25) at beta = -10 (the
 # measured ones match to file rounding, ~1e-9). That is the report's own assumption failing:
 # dC(da) is taken at beta = 0 (and averaged over (de, dr)), and the model's aileron increment

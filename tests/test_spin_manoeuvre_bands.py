@@ -34,16 +34,9 @@ TABLE1 = {"alpha_deg": (46.0, 52.0), "omega_star": (0.30, 0.38), "V_mps": (42.0,
           "beta_deg": (-7.0, -3.0), "Rs_m": (0.8, 1.5)}
 GLIDE = {"alpha_deg": (7.0, 9.5), "gamma_deg": (-7.5, -5.5), "de_deg": (-4.0, -1.5)}
 
-#: (direction, quantity) -> why the shipped tables miss it (measured; MODEL.md sections 14-16)
-_ROLL = ("the wing's autorotation keeps the body rolling after the yaw stops (alpha 30 -> 17 deg, where the "
-         "full-up elevator holds it and the roll damping is negative); the roll turns into sideslip, and the "
-         "returning rudder sets off a Dutch roll")
-KNOWN_MISSES = {
-    ("stbd", "recovery_time_s"): "5.65 s: " + _ROLL,
-    ("port", "recovery_time_s"): "6.6 s: " + _ROLL,
-    ("port", "heading_change_deg"): "-40 deg in the mirrored sense (40 deg to starboard as flown): the end heading "
-                                    "follows the recovery's roll and is chaotic in the parameters (MODEL.md 12, 14)",
-}
+#: (direction, quantity) -> why the shipped tables miss it (measured; MODEL.md). The v6 tables meet every
+#: band in both directions (MODEL.md section 18); v5 missed both recoveries and the port end heading.
+KNOWN_MISSES = {}
 #: directions that do not develop a spin on the shipped tables
 NO_SPIN = {}
 

@@ -207,9 +207,9 @@ def test_steep_and_flat_modes_found_and_the_stable_ones_independently_of_the_sta
         assert min(np.max(np.abs(o.z - m.z)) for m in modes) < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason="the steep unstable mode of the shipped tables (alpha 21.0 deg, beta -14 deg, "
-                                        "phi 41 deg) is reached only from the start at alpha 21 deg")
 def test_unstable_steep_mode_found_independently_of_the_start_grid(search, shifted_grid_modes):
+    """The shifted grid finds the unstable steep mode too (alpha 19.3 deg on the v6 tables; the v5
+    tables' 21.0 deg mode was reached only from the start at alpha 21 deg, and this was a strict xfail)."""
     modes, _ = search
     assert len(shifted_grid_modes) == len(modes)
 

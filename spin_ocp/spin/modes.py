@@ -40,8 +40,8 @@ DEFAULT_ALTITUDE_M = ft2m(10000.0)  #: 10 000 ft, the report's spin altitude
 REDUCED_STATES = ("V", "alpha", "beta", "p", "q", "r", "theta", "phi")
 #: deg: alpha of the multi-start guesses. Every degree from 15 to 30 deg: the steep post-stall modes
 #: there lie close together and each is reached only from starts within about a degree of it (at
-#: de = dr = -25 deg on the v2 synthetic tables, modes at 17.1 and 17.6 deg; on the shipped v5 tables
-#: the 21.0 deg mode, found from the 21 deg start alone); every 5 deg above, where the flat modes'
+#: de = dr = -25 deg on the v2 synthetic tables, modes at 17.1 and 17.6 deg; on the v5 tables the
+#: 21.0 deg mode, found from the 21 deg start alone); every 5 deg above, where the flat modes'
 #: basins are wide
 START_ALPHA_DEG = tuple(range(15, 30)) + tuple(range(30, 86, 5))
 

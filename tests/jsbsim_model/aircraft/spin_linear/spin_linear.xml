@@ -26,9 +26,9 @@
     <location name="VRP" unit="IN"><x>0</x><y>0</y><z>0</z></location>
   </metrics>
   <mass_balance>
-    <ixx unit="SLUG*FT2">2360.802595132283</ixx>
-    <iyy unit="SLUG*FT2">4897.661024497084</iyy>
-    <izz unit="SLUG*FT2">6389.802081948618</izz>
+    <ixx unit="SLUG*FT2">2490.7685083591387</ixx>
+    <iyy unit="SLUG*FT2">4897.860210434433</iyy>
+    <izz unit="SLUG*FT2">6338.219913028795</izz>
     <ixy unit="SLUG*FT2">0</ixy>
     <ixz unit="SLUG*FT2">-0.0</ixz>
     <iyz unit="SLUG*FT2">0</iyz>
