@@ -63,6 +63,13 @@ def test_bad_requests_are_refused_naming_the_problem(tmp_path, bounds, needle):
     assert calls == []  # refused before any evaluation
 
 
+def test_the_shipped_set_lies_inside_the_default_search_space():
+    """A search with the default space starts at the shipped set itself, not at a clipped copy."""
+    values, _ = read_calibration(SHIPPED / "calibration.toml")
+    for name, (lo, hi) in search.DEFAULT_BOUNDS.items():
+        assert lo <= values[name] <= hi, (name, values[name], (lo, hi))
+
+
 def test_inertia_bounds_with_some_rigid_body_are_accepted():
     """A box is refused only if no point in it is a rigid body: Ixx 2 400-3 400 with Izz 8 000-12 000
     holds rigid bodies (Izz 8 000 <= Ixx + Iyy) although its corner Ixx 2 400, Izz 12 000 is none."""

@@ -1,6 +1,7 @@
 """Figures of a calibration search: ``calibration_history.png``, the objective of every evaluation
-and the best so far (log scale, linear near 0), with the per-target violations of the best set as bars; and
-``recovery_windows.png``, |Omega| through the recovery of the start and the best set, both ways."""
+and the best so far (log scale, linear near 0), with the per-target violations of the best set as
+bars; and ``recovery_windows.png``, |Omega| through the recovery of the start and the best set, both
+ways."""
 
 from __future__ import annotations
 

@@ -57,7 +57,7 @@ DEFAULT_BOUNDS = {
     "asym_Cn": (-0.004, 0.002),         # remaining constant yawing-moment asymmetry
     "tail_wake_depth": (0.4, 0.8),      # tailplane dynamic-pressure loss in the stalled wing's wake
     "tail_wake_alpha_end_deg": (40.0, 55.0),  # body alpha where that wake passes above the tail
-    "elevator_tau": (0.55, 0.70),       # elevator power (40-50 % chord elevator)
+    "elevator_tau": (0.44, 0.70),       # elevator power (40-50 % chord elevator; weaker: faster recovery)
     "rudder_tau": (0.65, 0.80),         # rudder power (50-60 % chord rudder)
     "fin_shield_alpha_deg": (30.0, 50.0),  # body alpha where the tailplane wake reaches the fin
     "fin_shield_depth": (0.1, 0.5),     # dynamic-pressure loss of the shielded lower fin
@@ -67,7 +67,7 @@ DEFAULT_BOUNDS = {
     "cn_dip_start_deg": (18.0, 30.0),   # where it begins (local section angle)
     "cn_dip_end_deg": (28.0, 42.0),     # where the plateau is regained
     "dihedral_deg": (8.0, 12.0),        # roll balance of the flat spin
-    "cn_sep_power": (0.86, 0.92),       # shape of the separated C_N plateau: spin beta
+    "cn_sep_power": (0.74, 0.92),       # shape of the separated C_N plateau: spin beta, recovery (no spin at 0.70)
     "cg_frac_cbar": (0.38, 0.46),       # c.g. (fraction of the MAC): static margin 15-7 % (neutral point ~0.53)
     "tail_incidence_deg": (3.0, 7.5),   # tailplane rigging: keeps the glide elevator as the c.g. moves aft
     "fuse_cd_vertical": (0.7, 1.4),     # fuselage cross-flow drag in pitch: nose-down moment in the flat spin
